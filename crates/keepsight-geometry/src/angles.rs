@@ -69,7 +69,11 @@ mod tests {
 
     #[test]
     fn facing_the_landmark_gives_zero_phi() {
-        let p = Polar::of(&Pose2 { x_m: -1.2, y_m: 0.0, psi_rad: 0.0 });
+        let p = Polar::of(&Pose2 {
+            x_m: -1.2,
+            y_m: 0.0,
+            psi_rad: 0.0,
+        });
         assert!((p.r_m - 1.2).abs() < 1e-12);
         assert!((p.theta_rad - PI).abs() < 1e-12);
         assert!(p.phi_rad.abs() < 1e-12);
@@ -78,7 +82,11 @@ mod tests {
     #[test]
     fn landmark_to_the_left_gives_positive_phi() {
         // Robot at (-1, 0) heading slightly right of the landmark (psi < 0): landmark on its left.
-        let p = Polar::of(&Pose2 { x_m: -1.0, y_m: 0.0, psi_rad: -0.2 });
+        let p = Polar::of(&Pose2 {
+            x_m: -1.0,
+            y_m: 0.0,
+            psi_rad: -0.2,
+        });
         assert!((p.phi_rad - 0.2).abs() < 1e-12);
     }
 }

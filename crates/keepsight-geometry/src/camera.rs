@@ -76,10 +76,7 @@ impl CameraIntrinsics {
             return None;
         }
         let (xd, yd) = self.distort_normalized(p_cam.x / p_cam.z, p_cam.y / p_cam.z);
-        Some([
-            self.fx_px * xd + self.cx_px,
-            self.fy_px * yd + self.cy_px,
-        ])
+        Some([self.fx_px * xd + self.cx_px, self.fy_px * yd + self.cy_px])
     }
 
     /// Whether a pixel lies inside the image, at least `margin_px` from its border.
@@ -139,7 +136,11 @@ mod tests {
     #[test]
     fn point_to_the_robots_left_projects_left_of_centre() {
         let k = CameraIntrinsics::from_hfov(640, 480, 60.0, [0.0; 5]);
-        let cam = CameraPose::of_robot(&Pose2 { x_m: 0.0, y_m: 0.0, psi_rad: 0.0 });
+        let cam = CameraPose::of_robot(&Pose2 {
+            x_m: 0.0,
+            y_m: 0.0,
+            psi_rad: 0.0,
+        });
         // World +y is to the left of a robot heading along +x.
         let p = cam.world_to_camera(&Point3::new(2.0, 0.5, 0.0));
         let px = k.project_camera_point(&p).unwrap();
@@ -152,9 +153,15 @@ mod tests {
     #[test]
     fn point_above_projects_up() {
         let k = CameraIntrinsics::from_hfov(640, 480, 60.0, [0.0; 5]);
-        let cam = CameraPose::of_robot(&Pose2 { x_m: 0.0, y_m: 0.0, psi_rad: 1.0 });
+        let cam = CameraPose::of_robot(&Pose2 {
+            x_m: 0.0,
+            y_m: 0.0,
+            psi_rad: 1.0,
+        });
         let ahead = Point3::new(1.0f64.cos() * 2.0, 1.0f64.sin() * 2.0, 0.3);
-        let px = k.project_camera_point(&cam.world_to_camera(&ahead)).unwrap();
+        let px = k
+            .project_camera_point(&cam.world_to_camera(&ahead))
+            .unwrap();
         assert!(px[1] < k.cy_px);
         assert!((px[0] - k.cx_px).abs() < 1e-9);
     }

@@ -47,7 +47,12 @@ impl Landmark {
         let right = self.right_w() * h;
         let up = Vector3::z() * h;
         let o = Point3::origin();
-        [o - right + up, o + right + up, o + right - up, o - right - up]
+        [
+            o - right + up,
+            o + right + up,
+            o + right - up,
+            o - right - up,
+        ]
     }
 
     /// LED positions in the landmark's own frame (x right, y up, z out of the plane), in
@@ -114,7 +119,11 @@ mod tests {
     use super::*;
 
     fn setup() -> (CameraIntrinsics, Landmark, Pose2) {
-        let goal = Pose2 { x_m: -1.2, y_m: 0.0, psi_rad: 0.0 };
+        let goal = Pose2 {
+            x_m: -1.2,
+            y_m: 0.0,
+            psi_rad: 0.0,
+        };
         (
             CameraIntrinsics::from_hfov(640, 480, 60.0, [0.0; 5]),
             Landmark::facing_goal(0.4, 80f64.to_radians(), &goal),
@@ -139,7 +148,11 @@ mod tests {
     #[test]
     fn landmark_is_invisible_from_behind() {
         let (k, lm, _) = setup();
-        let behind = Pose2 { x_m: 1.5, y_m: 0.0, psi_rad: core::f64::consts::PI };
+        let behind = Pose2 {
+            x_m: 1.5,
+            y_m: 0.0,
+            psi_rad: core::f64::consts::PI,
+        };
         let proj = LedProjection::of(&k, &lm, &behind);
         assert!(!proj.all_in_image);
         assert!(proj.pixels.iter().all(|p| p.is_none()));

@@ -181,9 +181,17 @@ mod tests {
             PoseInvalidReason::name,
             PoseInvalidReason::from_name,
         );
-        check(WatchdogState::ALL, WatchdogState::name, WatchdogState::from_name);
+        check(
+            WatchdogState::ALL,
+            WatchdogState::name,
+            WatchdogState::from_name,
+        );
         check(PixelFormat::ALL, PixelFormat::name, PixelFormat::from_name);
-        check(ControllerFault::ALL, ControllerFault::name, ControllerFault::from_name);
+        check(
+            ControllerFault::ALL,
+            ControllerFault::name,
+            ControllerFault::from_name,
+        );
     }
 
     #[test]

@@ -1,0 +1,222 @@
+//! `[camera]`: intrinsics, frame rate and the backend that produces frames.
+
+use crate::validate::Validator;
+use keepsight_geometry::CameraIntrinsics;
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+
+/// Where frames come from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CameraBackend {
+    /// Render the LEDs from the simulated plant's true pose.
+    Synthetic,
+    /// A V4L2 device through OpenCV `VideoCapture`.
+    Device,
+    /// A video file or an image sequence.
+    File,
+}
+
+/// `[camera]` section.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CameraConfig {
+    /// `synthetic`, `device` or `file`.
+    pub backend: CameraBackend,
+    /// Image width, pixels.
+    pub width_px: u32,
+    /// Image height, pixels.
+    pub height_px: u32,
+    /// Horizontal field of view, degrees (0 < hfov < 180).
+    pub hfov_deg: f64,
+    /// Frame rate, frames per second (camera period in lockstep, too).
+    pub fps: f64,
+    /// OpenCV distortion coefficients (k1, k2, p1, p2, k3).
+    pub distortion: [f64; 5],
+    /// Synthetic renderer settings.
+    pub synthetic: SyntheticCameraConfig,
+    /// V4L2 device settings.
+    pub device: DeviceCameraConfig,
+    /// Video file settings.
+    pub file: FileCameraConfig,
+}
+
+impl Default for CameraConfig {
+    fn default() -> Self {
+        CameraConfig {
+            backend: CameraBackend::Synthetic,
+            width_px: 640,
+            height_px: 480,
+            hfov_deg: 60.0,
+            fps: 30.0,
+            distortion: [0.0; 5],
+            synthetic: SyntheticCameraConfig::default(),
+            device: DeviceCameraConfig::default(),
+            file: FileCameraConfig::default(),
+        }
+    }
+}
+
+/// A bright light that is not part of the landmark (world coordinates, z relative to camera
+/// height).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DistractorConfig {
+    /// World x, metres.
+    pub x: f64,
+    /// World y, metres.
+    pub y: f64,
+    /// Height relative to the camera, metres.
+    pub z: f64,
+    /// Peak brightness relative to an LED (1.0 = as bright as an LED).
+    pub relative_intensity: f64,
+}
+
+/// `[camera.synthetic]`: how the synthetic camera renders LEDs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SyntheticCameraConfig {
+    /// Background level, digital numbers (0-255).
+    pub background_dn: f64,
+    /// Peak level of an LED spot at 1 m, digital numbers (may exceed 255 to saturate).
+    pub led_peak_dn: f64,
+    /// Gaussian spot sigma of an LED seen from 1 m, pixels; scales as 1/distance.
+    pub spot_sigma_px_at_1m: f64,
+    /// Smallest spot sigma (optics blur floor), pixels.
+    pub min_spot_sigma_px: f64,
+    /// Apply Poisson shot noise.
+    pub shot_noise: bool,
+    /// Gaussian read noise, digital numbers (standard deviation).
+    pub read_noise_dn: f64,
+    /// Smear spots along their image motion during the exposure.
+    pub motion_blur: bool,
+    /// Exposure time used for motion blur, milliseconds.
+    pub exposure_ms: f64,
+    /// Bright lights that are not LEDs.
+    pub distractors: Vec<DistractorConfig>,
+}
+
+impl Default for SyntheticCameraConfig {
+    fn default() -> Self {
+        SyntheticCameraConfig {
+            background_dn: 12.0,
+            led_peak_dn: 220.0,
+            spot_sigma_px_at_1m: 2.0,
+            min_spot_sigma_px: 1.0,
+            shot_noise: true,
+            read_noise_dn: 2.0,
+            motion_blur: false,
+            exposure_ms: 8.0,
+            distractors: Vec::new(),
+        }
+    }
+}
+
+/// `[camera.device]`: a V4L2 camera.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DeviceCameraConfig {
+    /// Device path, e.g. `/dev/video0`.
+    pub path: PathBuf,
+    /// Exposure in the driver's units (V4L2: 100 us steps); negative keeps the driver's auto.
+    pub exposure: f64,
+}
+
+impl Default for DeviceCameraConfig {
+    fn default() -> Self {
+        DeviceCameraConfig {
+            path: PathBuf::from("/dev/video0"),
+            exposure: -1.0,
+        }
+    }
+}
+
+/// Pace at which the `file` backend plays frames.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FilePlayback {
+    /// At the file's own frame rate (or `camera.fps` for image sequences).
+    Native,
+    /// The next frame as soon as the estimator has consumed the previous one.
+    AsFastAsConsumed,
+}
+
+/// `[camera.file]`: a video file or an image sequence (printf pattern such as `img_%04d.png`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FileCameraConfig {
+    /// Path of the video or image-sequence pattern.
+    pub path: PathBuf,
+    /// `native` or `as-fast-as-consumed`.
+    pub playback: FilePlayback,
+}
+
+impl Default for FileCameraConfig {
+    fn default() -> Self {
+        FileCameraConfig {
+            path: PathBuf::from("recording.avi"),
+            playback: FilePlayback::Native,
+        }
+    }
+}
+
+impl CameraConfig {
+    /// The pinhole intrinsics these settings describe.
+    pub fn intrinsics(&self) -> CameraIntrinsics {
+        CameraIntrinsics::from_hfov(
+            self.width_px,
+            self.height_px,
+            self.hfov_deg,
+            self.distortion,
+        )
+    }
+
+    /// Camera period, nanoseconds.
+    pub fn period_ns(&self) -> u64 {
+        (1e9 / self.fps).round() as u64
+    }
+
+    pub(crate) fn validate(&self, v: &mut Validator) {
+        v.check(
+            (16..=8192).contains(&self.width_px),
+            "camera.width_px",
+            || format!("must be within [16, 8192], got {}", self.width_px),
+        );
+        v.check(
+            (16..=8192).contains(&self.height_px),
+            "camera.height_px",
+            || format!("must be within [16, 8192], got {}", self.height_px),
+        );
+        v.check(
+            self.hfov_deg.is_finite() && self.hfov_deg > 1.0 && self.hfov_deg < 180.0,
+            "camera.hfov_deg",
+            || format!("must be within (1, 180) degrees, got {}", self.hfov_deg),
+        );
+        v.in_range("camera.fps", self.fps, 0.1, 1000.0);
+        for (i, c) in self.distortion.iter().enumerate() {
+            v.finite(&format!("camera.distortion[{i}]"), *c);
+        }
+        let s = &self.synthetic;
+        v.in_range(
+            "camera.synthetic.background_dn",
+            s.background_dn,
+            0.0,
+            255.0,
+        );
+        v.positive("camera.synthetic.led_peak_dn", s.led_peak_dn);
+        v.positive(
+            "camera.synthetic.spot_sigma_px_at_1m",
+            s.spot_sigma_px_at_1m,
+        );
+        v.positive("camera.synthetic.min_spot_sigma_px", s.min_spot_sigma_px);
+        v.non_negative("camera.synthetic.read_noise_dn", s.read_noise_dn);
+        v.non_negative("camera.synthetic.exposure_ms", s.exposure_ms);
+        for (i, d) in s.distractors.iter().enumerate() {
+            let key = format!("camera.synthetic.distractors[{i}]");
+            v.finite(&format!("{key}.x"), d.x);
+            v.finite(&format!("{key}.y"), d.y);
+            v.finite(&format!("{key}.z"), d.z);
+            v.positive(&format!("{key}.relative_intensity"), d.relative_intensity);
+        }
+    }
+}

@@ -1,0 +1,90 @@
+//! `[estimator]`: LED detection and pose estimation.
+
+use crate::validate::Validator;
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+
+/// How the planar pose is computed from the four LED centroids.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PoseMethod {
+    /// The paper's method: homography goal → current, Euclidean decomposition.
+    Homography,
+    /// `solvePnP` with `SOLVEPNP_IPPE_SQUARE` on the known landmark geometry.
+    IppeSquare,
+}
+
+/// Optional temporal filtering of the pose.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PoseFilter {
+    /// Each frame on its own.
+    None,
+    /// Extended Kalman filter driven by the commanded velocities.
+    Ekf,
+}
+
+/// `[estimator]` section.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EstimatorConfig {
+    /// `homography` or `ippe-square`.
+    pub method: PoseMethod,
+    /// `none` or `ekf`.
+    pub filter: PoseFilter,
+    /// Goal-image features saved by `keepsight teach`; when absent (simulation) the goal
+    /// features are computed from the camera model at the goal pose.
+    pub goal_features_file: Option<PathBuf>,
+    /// Pixels brighter than background + this are LED candidates, digital numbers.
+    pub threshold_dn: f64,
+    /// Smallest blob area accepted as an LED, pixels.
+    pub min_blob_area_px: u32,
+    /// Largest blob area accepted as an LED, pixels.
+    pub max_blob_area_px: u32,
+    /// Half size of the tracking region around each last LED position, pixels.
+    pub roi_half_size_px: u32,
+    /// Blobs closer than this to the image border make the frame invalid, pixels.
+    pub border_margin_px: f64,
+}
+
+impl Default for EstimatorConfig {
+    fn default() -> Self {
+        EstimatorConfig {
+            method: PoseMethod::Homography,
+            filter: PoseFilter::None,
+            goal_features_file: None,
+            threshold_dn: 40.0,
+            min_blob_area_px: 2,
+            max_blob_area_px: 2000,
+            roi_half_size_px: 24,
+            border_margin_px: 2.0,
+        }
+    }
+}
+
+impl EstimatorConfig {
+    pub(crate) fn validate(&self, v: &mut Validator) {
+        v.in_range("estimator.threshold_dn", self.threshold_dn, 1.0, 254.0);
+        v.check(
+            self.min_blob_area_px >= 1,
+            "estimator.min_blob_area_px",
+            || "must be >= 1".into(),
+        );
+        v.check(
+            self.max_blob_area_px > self.min_blob_area_px,
+            "estimator.max_blob_area_px",
+            || {
+                format!(
+                    "must be > estimator.min_blob_area_px ({}), got {}",
+                    self.min_blob_area_px, self.max_blob_area_px
+                )
+            },
+        );
+        v.check(
+            self.roi_half_size_px >= 4,
+            "estimator.roi_half_size_px",
+            || "must be >= 4".into(),
+        );
+        v.non_negative("estimator.border_margin_px", self.border_margin_px);
+    }
+}

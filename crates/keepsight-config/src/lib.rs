@@ -1,0 +1,154 @@
+//! keepsight's scenario configuration: the TOML schema with defaults that work, `--set`
+//! overrides and validation whose errors name the file, the key and the reason.
+//!
+//! Every section rejects unknown keys. Units are in the key names (`_m`, `_deg`, `_ms`, ...).
+
+mod camera;
+mod controller;
+mod estimator;
+mod landmark;
+mod load;
+mod plant;
+mod scenario;
+mod supervisor;
+mod validate;
+
+pub use camera::{
+    CameraBackend, CameraConfig, DeviceCameraConfig, DistractorConfig, FileCameraConfig,
+    FilePlayback, SyntheticCameraConfig,
+};
+pub use controller::{ControlLaw, ControllerConfig, EstimatorKind};
+pub use estimator::{EstimatorConfig, PoseFilter, PoseMethod};
+pub use landmark::LandmarkConfig;
+pub use load::{ConfigError, apply_override, load, parse};
+pub use plant::{Integrator, PlantConfig};
+pub use scenario::{PoseConfig, ScenarioConfig, Timing};
+pub use supervisor::{RestartConfig, RestartPolicy, RestartTable, SupervisorConfig};
+pub use validate::Validator;
+
+use keepsight_geometry::{Landmark, Polar};
+use serde::{Deserialize, Serialize};
+
+/// The simulated plant's service name; ground truth is only available with it.
+pub const PLANT_SIM_SERVICE: &str = "keepsight-plant-sim";
+
+/// A whole scenario configuration (one TOML file).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct Config {
+    /// Start, goal, timing and limits.
+    pub scenario: ScenarioConfig,
+    /// Camera intrinsics and backend.
+    pub camera: CameraConfig,
+    /// The LED square.
+    pub landmark: LandmarkConfig,
+    /// Control law and gains.
+    pub controller: ControllerConfig,
+    /// Plant model and actuator limits.
+    pub plant: PlantConfig,
+    /// LED detection and pose estimation.
+    pub estimator: EstimatorConfig,
+    /// Process supervision.
+    pub supervisor: SupervisorConfig,
+}
+
+impl Config {
+    /// Goal distance from the landmark r* = r_min, metres.
+    pub fn r_star_m(&self) -> f64 {
+        self.scenario.goal.x.hypot(self.scenario.goal.y)
+    }
+
+    /// Outer radius of the annulus r_max = r_max_factor * r*, metres.
+    pub fn r_max_m(&self) -> f64 {
+        self.controller.r_max_factor * self.r_star_m()
+    }
+
+    /// The landmark, facing the goal position.
+    pub fn landmark(&self) -> Landmark {
+        Landmark::facing_goal(
+            self.landmark.side_m,
+            self.landmark.led_cone_half_angle_deg.to_radians(),
+            &self.scenario.goal.to_pose(),
+        )
+    }
+
+    /// Serializes the resolved configuration (defaults filled in) as TOML.
+    pub fn to_toml(&self) -> String {
+        toml::to_string_pretty(self).expect("config serializes")
+    }
+
+    /// Checks every section and the rules that span sections; returns (key, reason).
+    pub fn validate(&self) -> Result<(), (String, String)> {
+        let mut v = Validator::default();
+        self.scenario.validate(&mut v);
+        self.camera.validate(&mut v);
+        self.landmark.validate(&mut v);
+        self.controller.validate(&mut v);
+        self.plant.validate(&mut v);
+        self.estimator.validate(&mut v);
+        self.supervisor.validate(&mut v);
+        v.finish()?;
+        self.validate_cross_section()
+    }
+
+    fn validate_cross_section(&self) -> Result<(), (String, String)> {
+        let mut v = Validator::default();
+        let intrinsics = self.camera.intrinsics();
+        let half_h = intrinsics.half_hfov_rad().to_degrees();
+        let half_v = ((self.camera.height_px as f64 / 2.0) / intrinsics.fy_px)
+            .atan()
+            .to_degrees();
+        let r_star = self.r_star_m();
+        let half_size_deg = ((self.landmark.side_m / 2.0) / r_star).atan().to_degrees();
+        v.check(
+            half_size_deg + self.controller.edge_margin_deg < half_v,
+            "scenario.goal",
+            || {
+                format!(
+                    "the landmark cannot be seen whole from the goal: at r* = {r_star:.3} m it spans \
+                     +-{half_size_deg:.1} deg, more than the +-{half_v:.1} deg vertical half field of view \
+                     minus controller.edge_margin_deg"
+                )
+            },
+        );
+        let phi_edge = half_h - self.controller.edge_margin_deg - half_size_deg;
+        v.check(phi_edge > 2.0, "controller.edge_margin_deg", || {
+            format!(
+                "leaves no room to drive on the image edge: half FOV {half_h:.1} deg - margin {} deg - \
+                 landmark half size {half_size_deg:.1} deg at r* = {phi_edge:.1} deg (need > 2 deg)",
+                self.controller.edge_margin_deg
+            )
+        });
+        let start = Polar::of(&self.scenario.start.to_pose());
+        let facing = self.landmark().normal_w();
+        let front = self.scenario.start.x * facing.x + self.scenario.start.y * facing.y;
+        v.check(front > 0.05, "scenario.start", || {
+            format!(
+                "is behind (or in) the landmark plane (r = {:.2} m, theta = {:.1} deg); the LEDs are \
+                 only seen from the side facing the goal",
+                start.r_m,
+                start.theta_rad.to_degrees()
+            )
+        });
+        let sim = self.plant.service == PLANT_SIM_SERVICE;
+        v.check(
+            self.controller.estimator != EstimatorKind::GroundTruth || sim,
+            "controller.estimator",
+            || {
+                format!(
+                    "\"ground-truth\" needs the simulated plant ({PLANT_SIM_SERVICE}), but plant.service = \"{}\"",
+                    self.plant.service
+                )
+            },
+        );
+        v.check(
+            self.camera.backend != CameraBackend::Synthetic || sim,
+            "camera.backend",
+            || "\"synthetic\" renders from the simulated plant's pose; use \"device\" or \"file\" with a motor driver".into(),
+        );
+        v.finish()
+    }
+}
+
+#[cfg(test)]
+mod tests;

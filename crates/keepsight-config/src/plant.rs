@@ -1,0 +1,86 @@
+//! `[plant]`: the simulated unicycle (or the limits the motor driver enforces).
+
+use crate::validate::Validator;
+use serde::{Deserialize, Serialize};
+
+/// Numerical integration of the unicycle (eq. (3)).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Integrator {
+    /// Exact arc integration of constant (v, omega) over a step.
+    Exact,
+    /// Fourth-order Runge-Kutta.
+    Rk4,
+}
+
+/// `[plant]` section.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlantConfig {
+    /// Service that drives the robot: `keepsight-plant-sim` or a motor-driver binary name.
+    pub service: String,
+    /// Integration step, milliseconds.
+    pub step_ms: f64,
+    /// `exact` or `rk4`.
+    pub integrator: Integrator,
+    /// Actuator limit on |v|, m/s.
+    pub v_max_mps: f64,
+    /// Actuator limit on |omega|, rad/s.
+    pub omega_max_radps: f64,
+    /// Limit on |dv/dt|, m/s^2.
+    pub accel_max_mps2: f64,
+    /// Limit on |domega/dt|, rad/s^2.
+    pub angular_accel_max_radps2: f64,
+    /// Brake to a stop when no command arrived for this long, milliseconds.
+    pub watchdog_ms: f64,
+    /// Standard deviation of multiplicative actuation noise on v and omega (0 = none).
+    pub actuation_noise_fraction: f64,
+    /// Fraction of commanded wheel motion lost to slip (0 = none).
+    pub wheel_slip_fraction: f64,
+}
+
+impl Default for PlantConfig {
+    fn default() -> Self {
+        PlantConfig {
+            service: "keepsight-plant-sim".into(),
+            step_ms: 1.0,
+            integrator: Integrator::Exact,
+            v_max_mps: 0.5,
+            omega_max_radps: 2.0,
+            accel_max_mps2: 2.0,
+            angular_accel_max_radps2: 8.0,
+            watchdog_ms: 200.0,
+            actuation_noise_fraction: 0.0,
+            wheel_slip_fraction: 0.0,
+        }
+    }
+}
+
+impl PlantConfig {
+    pub(crate) fn validate(&self, v: &mut Validator) {
+        v.check(!self.service.trim().is_empty(), "plant.service", || {
+            "must name a service binary".into()
+        });
+        v.in_range("plant.step_ms", self.step_ms, 0.01, 100.0);
+        v.positive("plant.v_max_mps", self.v_max_mps);
+        v.positive("plant.omega_max_radps", self.omega_max_radps);
+        v.positive("plant.accel_max_mps2", self.accel_max_mps2);
+        v.positive(
+            "plant.angular_accel_max_radps2",
+            self.angular_accel_max_radps2,
+        );
+        v.positive("plant.watchdog_ms", self.watchdog_ms);
+        v.in_range(
+            "plant.actuation_noise_fraction",
+            self.actuation_noise_fraction,
+            0.0,
+            0.5,
+        );
+        v.in_range(
+            "plant.wheel_slip_fraction",
+            self.wheel_slip_fraction,
+            0.0,
+            0.9,
+        );
+    }
+}

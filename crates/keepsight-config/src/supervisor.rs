@@ -1,0 +1,99 @@
+//! `[supervisor]`: how `keepsight run` starts, watches and restarts the services.
+
+use crate::validate::Validator;
+use serde::{Deserialize, Serialize};
+
+/// When the supervisor restarts a service that exited.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RestartPolicy {
+    /// Never restart; a dead service ends the run as failed.
+    Never,
+    /// Restart after a non-zero exit or a signal.
+    OnFailure,
+    /// Restart after any exit while the run is going.
+    Always,
+}
+
+/// Restart settings of one service.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RestartConfig {
+    /// `never`, `on-failure` or `always`.
+    pub policy: RestartPolicy,
+    /// At most this many restarts within `window_s`; one more is an unrecoverable fault.
+    pub max_restarts: u32,
+    /// Window for `max_restarts`, seconds.
+    pub window_s: f64,
+    /// Delay before the first restart, milliseconds; doubles per restart within the window.
+    pub backoff_ms: f64,
+}
+
+impl Default for RestartConfig {
+    fn default() -> Self {
+        RestartConfig {
+            policy: RestartPolicy::OnFailure,
+            max_restarts: 3,
+            window_s: 30.0,
+            backoff_ms: 50.0,
+        }
+    }
+}
+
+/// `[supervisor.restart]`: one table per service.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default, rename_all = "kebab-case")]
+pub struct RestartTable {
+    /// The camera service.
+    pub camera: RestartConfig,
+    /// The pose estimator service.
+    pub pose_estimator: RestartConfig,
+    /// The controller service.
+    pub controller: RestartConfig,
+    /// The plant simulator or motor driver.
+    pub plant: RestartConfig,
+}
+
+/// `[supervisor]` section.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SupervisorConfig {
+    /// A service must report ready within this time, milliseconds.
+    pub ready_timeout_ms: f64,
+    /// A topic silent for this long counts as a fault, milliseconds.
+    pub topic_deadline_ms: f64,
+    /// Show the live progress line on stderr.
+    pub progress: bool,
+    /// Per-service restart settings.
+    pub restart: RestartTable,
+}
+
+impl Default for SupervisorConfig {
+    fn default() -> Self {
+        SupervisorConfig {
+            ready_timeout_ms: 10_000.0,
+            topic_deadline_ms: 2_000.0,
+            progress: true,
+            restart: RestartTable::default(),
+        }
+    }
+}
+
+impl SupervisorConfig {
+    pub(crate) fn validate(&self, v: &mut Validator) {
+        v.positive("supervisor.ready_timeout_ms", self.ready_timeout_ms);
+        v.positive("supervisor.topic_deadline_ms", self.topic_deadline_ms);
+        for (name, r) in [
+            ("camera", &self.restart.camera),
+            ("pose-estimator", &self.restart.pose_estimator),
+            ("controller", &self.restart.controller),
+            ("plant", &self.restart.plant),
+        ] {
+            v.positive(&format!("supervisor.restart.{name}.window_s"), r.window_s);
+            v.non_negative(
+                &format!("supervisor.restart.{name}.backoff_ms"),
+                r.backoff_ms,
+            );
+        }
+    }
+}

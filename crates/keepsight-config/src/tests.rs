@@ -1,0 +1,117 @@
+use super::*;
+
+fn err(text: &str, overrides: &[&str]) -> ConfigError {
+    let ov: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    parse("test.toml", text, &ov).expect_err("config should be rejected")
+}
+
+#[test]
+fn empty_file_gives_valid_defaults() {
+    let c = parse("test.toml", "", &[]).unwrap();
+    assert_eq!(c, Config::default());
+    assert!((c.r_star_m() - 1.2).abs() < 1e-12);
+    assert!((c.r_max_m() - 2.4).abs() < 1e-12);
+}
+
+#[test]
+fn resolved_config_round_trips_through_toml() {
+    let c = parse("test.toml", "[controller]\nlaw = \"ideal\"\n", &[]).unwrap();
+    let again = parse("again.toml", &c.to_toml(), &[]).unwrap();
+    assert_eq!(c, again);
+}
+
+#[test]
+fn unknown_key_is_named() {
+    let e = err("[controller]\nv_max = 0.3\n", &[]);
+    assert_eq!(e.file, "test.toml");
+    assert!(e.key.contains("v_max"), "{e}");
+    assert!(e.reason.contains("unknown field"), "{e}");
+}
+
+#[test]
+fn wrong_type_is_named() {
+    let e = err("[controller]\nv_max_mps = \"fast\"\n", &[]);
+    assert_eq!(e.key, "controller.v_max_mps");
+    assert!(e.reason.contains("invalid type"), "{e}");
+}
+
+#[test]
+fn malformed_toml_gives_line_and_column() {
+    let e = err("[scenario\nseed = 1\n", &[]);
+    assert!(e.key.starts_with("(syntax, line 1"), "{e}");
+}
+
+#[test]
+fn non_positive_gain_is_rejected() {
+    let e = err("[controller]\nlambda_v_per_s = 0.0\n", &[]);
+    assert_eq!(e.key, "controller.lambda_v_per_s");
+    assert!(e.reason.contains("> 0"));
+}
+
+#[test]
+fn fov_of_180_degrees_is_rejected() {
+    let e = err("[camera]\nhfov_deg = 180\n", &[]);
+    assert_eq!(e.key, "camera.hfov_deg");
+}
+
+#[test]
+fn goal_at_the_landmark_is_rejected() {
+    let e = err("", &["scenario.goal={x=0.0,y=0.0,psi_deg=0}"]);
+    assert_eq!(e.key, "scenario.goal");
+}
+
+#[test]
+fn goal_too_close_to_see_the_landmark_is_rejected() {
+    let e = err("", &["scenario.goal={x=-0.3,y=0.0,psi_deg=0}"]);
+    assert_eq!(e.key, "scenario.goal");
+    assert!(e.reason.contains("cannot be seen"), "{e}");
+}
+
+#[test]
+fn start_behind_the_landmark_is_rejected() {
+    let e = err("", &["scenario.start={x=1.5,y=0.0,psi_deg=180}"]);
+    assert_eq!(e.key, "scenario.start");
+}
+
+#[test]
+fn set_overrides_nested_keys() {
+    let ov = vec![
+        "scenario.start={x=-2.0,y=0.8,psi_deg=190}".to_string(),
+        "controller.law=\"ideal\"".to_string(),
+    ];
+    let c = parse("test.toml", "", &ov).unwrap();
+    assert_eq!(c.scenario.start.x, -2.0);
+    assert_eq!(c.controller.law, ControlLaw::Ideal);
+}
+
+#[test]
+fn bad_set_is_reported_against_set() {
+    let e = err("", &["controller.law=ideal"]);
+    assert_eq!(e.file, "--set");
+    assert_eq!(e.key, "controller.law");
+    let e = err("", &["no_equals_sign"]);
+    assert_eq!(e.file, "--set");
+    let e = err("", &["controller.law=\"sideways\""]);
+    assert_eq!(e.file, "--set");
+    assert!(e.reason.contains("unknown variant"), "{e}");
+}
+
+#[test]
+fn ground_truth_needs_the_simulated_plant() {
+    let e = err(
+        "",
+        &[
+            "plant.service=\"my-motor-driver\"",
+            "camera.backend=\"device\"",
+            "controller.estimator=\"ground-truth\"",
+        ],
+    );
+    assert_eq!(e.key, "controller.estimator");
+}
+
+#[test]
+fn missing_file_is_named() {
+    let e = load(std::path::Path::new("/nonexistent/k.toml"), &[]).unwrap_err();
+    assert_eq!(e.file, "/nonexistent/k.toml");
+    assert_eq!(e.key, "(file)");
+}

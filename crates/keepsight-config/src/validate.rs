@@ -1,0 +1,52 @@
+//! A small helper that collects the first violated rule, naming the key.
+
+/// Checks rules in order and remembers the first one that fails.
+#[derive(Debug, Default)]
+pub struct Validator {
+    first_error: Option<(String, String)>,
+}
+
+impl Validator {
+    /// Records `reason` against `key` unless `ok` holds (only the first failure is kept).
+    pub fn check(&mut self, ok: bool, key: &str, reason: impl FnOnce() -> String) {
+        if !ok && self.first_error.is_none() {
+            self.first_error = Some((key.to_owned(), reason()));
+        }
+    }
+
+    /// Requires a finite value strictly greater than zero.
+    pub fn positive(&mut self, key: &str, value: f64) {
+        self.check(value.is_finite() && value > 0.0, key, || {
+            format!("must be a finite number > 0, got {value}")
+        });
+    }
+
+    /// Requires a finite value that is zero or greater.
+    pub fn non_negative(&mut self, key: &str, value: f64) {
+        self.check(value.is_finite() && value >= 0.0, key, || {
+            format!("must be a finite number >= 0, got {value}")
+        });
+    }
+
+    /// Requires a finite value within `[lo, hi]`.
+    pub fn in_range(&mut self, key: &str, value: f64, lo: f64, hi: f64) {
+        self.check(value.is_finite() && value >= lo && value <= hi, key, || {
+            format!("must be within [{lo}, {hi}], got {value}")
+        });
+    }
+
+    /// Requires a finite value.
+    pub fn finite(&mut self, key: &str, value: f64) {
+        self.check(value.is_finite(), key, || {
+            format!("must be finite, got {value}")
+        });
+    }
+
+    /// The first failure as (key, reason), if any.
+    pub fn finish(self) -> Result<(), (String, String)> {
+        match self.first_error {
+            Some(e) => Err(e),
+            None => Ok(()),
+        }
+    }
+}
