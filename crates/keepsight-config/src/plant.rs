@@ -33,10 +33,14 @@ pub struct PlantConfig {
     pub angular_accel_max_radps2: f64,
     /// Brake to a stop when no command arrived for this long, milliseconds.
     pub watchdog_ms: f64,
-    /// Standard deviation of multiplicative actuation noise on v and omega (0 = none).
+    /// Standard deviation of multiplicative actuation noise on the realized v and omega of
+    /// each step, drawn from the seeded generator (0 = none).
     pub actuation_noise_fraction: f64,
-    /// Fraction of commanded wheel motion lost to slip (0 = none).
+    /// Largest fraction of each wheel's motion lost to slip; every step each wheel loses a
+    /// uniformly drawn fraction in [0, this) (0 = no slip).
     pub wheel_slip_fraction: f64,
+    /// Distance between the two drive wheels, metres (used only by the slip model).
+    pub wheel_base_m: f64,
 }
 
 impl Default for PlantConfig {
@@ -52,6 +56,7 @@ impl Default for PlantConfig {
             watchdog_ms: 200.0,
             actuation_noise_fraction: 0.0,
             wheel_slip_fraction: 0.0,
+            wheel_base_m: 0.3,
         }
     }
 }
@@ -82,5 +87,28 @@ impl PlantConfig {
             0.0,
             0.9,
         );
+        v.in_range("plant.wheel_base_m", self.wheel_base_m, 0.01, 10.0);
+    }
+
+    /// Integration step, nanoseconds.
+    pub fn step_ns(&self) -> u64 {
+        (self.step_ms * 1e6).round() as u64
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::parse;
+
+    #[test]
+    fn wheel_base_is_checked() {
+        let e = parse("t.toml", "", &["plant.wheel_base_m=0.0".into()]).unwrap_err();
+        assert_eq!(e.key, "plant.wheel_base_m");
+    }
+
+    #[test]
+    fn step_in_nanoseconds() {
+        let c = parse("t.toml", "[plant]\nstep_ms = 2.5\n", &[]).unwrap();
+        assert_eq!(c.plant.step_ns(), 2_500_000);
     }
 }
