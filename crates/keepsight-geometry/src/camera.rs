@@ -79,6 +79,12 @@ impl CameraIntrinsics {
         Some([self.fx_px * xd + self.cx_px, self.fy_px * yd + self.cy_px])
     }
 
+    /// Projects a world point seen by a camera at `cam` to pixels (with distortion); `None`
+    /// when it is not in front of the camera.
+    pub fn project_world_point(&self, cam: &CameraPose, p_w: &Point3<f64>) -> Option<[f64; 2]> {
+        self.project_camera_point(&cam.world_to_camera(p_w))
+    }
+
     /// Whether a pixel lies inside the image, at least `margin_px` from its border.
     pub fn contains(&self, px: [f64; 2], margin_px: f64) -> bool {
         let lo = -0.5 + margin_px;

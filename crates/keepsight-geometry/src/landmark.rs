@@ -1,9 +1,10 @@
 //! The landmark: four LEDs on a square in a vertical plane through the world origin, centred
 //! at camera height and facing the goal, each emitting into a cone about the plane normal.
 
+use crate::angles::wrap_angle;
 use crate::camera::{CameraIntrinsics, CameraPose};
 use keepsight_msgs::Pose2;
-use nalgebra::{Point3, Vector3};
+use nalgebra::{Matrix3, Point3, Rotation3, Vector3};
 
 /// Number of LEDs on the landmark.
 pub const LED_COUNT: usize = 4;
@@ -38,6 +39,39 @@ impl Landmark {
     /// Unit vector along the square's rows, pointing to the right of a viewer facing it.
     pub fn right_w(&self) -> Vector3<f64> {
         Vector3::new(-self.facing_rad.sin(), self.facing_rad.cos(), 0.0)
+    }
+
+    /// Signed distance of a world point from the LED plane, metres (positive on the side the
+    /// LEDs are seen from). For the goal camera this is the d* of the homography
+    /// H = R + t n*ᵀ/d* (vision-and-control.md §2.1).
+    pub fn plane_distance_m(&self, p_w: &Point3<f64>) -> f64 {
+        p_w.coords.dot(&self.normal_w())
+    }
+
+    /// Rotation from the landmark's object frame (x right, y up, z = plane normal towards the
+    /// viewer; the frame of [`Landmark::led_points_object`]) to the world frame.
+    pub fn object_to_world(&self) -> Rotation3<f64> {
+        Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[
+            self.right_w(),
+            Vector3::z(),
+            self.normal_w(),
+        ]))
+    }
+
+    /// Angle of a robot position about the landmark, measured from the plane normal,
+    /// radians in (-pi, pi]: 0 straight in front, ±pi/2 in the plane.
+    pub fn viewing_angle_rad(&self, pose: &Pose2) -> f64 {
+        wrap_angle(pose.y_m.atan2(pose.x_m) - self.facing_rad)
+    }
+
+    /// The pose from which the goal (reference) image is taken: the goal position, facing the
+    /// landmark centre (phi* = 0, DESIGN.md "Conventions").
+    pub fn goal_image_pose(&self, goal: &Pose2) -> Pose2 {
+        Pose2 {
+            x_m: goal.x_m,
+            y_m: goal.y_m,
+            psi_rad: wrap_angle((-goal.y_m).atan2(-goal.x_m)),
+        }
     }
 
     /// World positions of the LEDs in order TL, TR, BR, BL as seen from the front (the order
@@ -143,6 +177,33 @@ mod tests {
         assert!((p[2][0] - p[1][0]).abs() < 1e-9 && (p[2][1] - p[3][1]).abs() < 1e-9);
         let cu = p.iter().map(|q| q[0]).sum::<f64>() / 4.0;
         assert!((cu - k.cx_px).abs() < 1e-9);
+    }
+
+    #[test]
+    fn object_frame_maps_to_the_world_led_positions() {
+        let (_, lm, goal) = setup();
+        let r = lm.object_to_world();
+        assert!((r.matrix().determinant() - 1.0).abs() < 1e-12, "right-handed");
+        for (obj, w) in lm.led_points_object().iter().zip(lm.led_points_w()) {
+            let p = r * Vector3::new(obj[0], obj[1], obj[2]);
+            assert!((p - w.coords).norm() < 1e-12);
+        }
+        let g = Point3::new(goal.x_m, goal.y_m, 0.0);
+        assert!((lm.plane_distance_m(&g) - 1.2).abs() < 1e-12);
+        assert!(lm.viewing_angle_rad(&goal).abs() < 1e-12);
+    }
+
+    #[test]
+    fn goal_image_pose_faces_the_landmark() {
+        let (_, lm, _) = setup();
+        let goal = Pose2 {
+            x_m: -1.0,
+            y_m: -1.0,
+            psi_rad: 0.3,
+        };
+        let p = lm.goal_image_pose(&goal);
+        assert!(crate::Polar::of(&p).phi_rad.abs() < 1e-12);
+        assert_eq!((p.x_m, p.y_m), (goal.x_m, goal.y_m));
     }
 
     #[test]
