@@ -1,0 +1,401 @@
+//! `keepsight-ipc-probe`: publishes or subscribes to one keepsight topic in a run namespace
+//! with deterministic test patterns, verifying on receipt that every field arrived
+//! bit-exact. Used by the IPC crate's multi-process tests and handy for checking a
+//! machine's shared-memory setup by hand:
+//!
+//! ```text
+//! keepsight-ipc-probe --run-id demo subscribe vision/pose --count 10 &
+//! keepsight-ipc-probe --run-id demo publish vision/pose --count 10
+//! ```
+
+use clap::{Parser, Subcommand};
+use iceoryx2::prelude::ZeroCopySend;
+use keepsight_ipc::{LoopExit, Participant, RunNamespace, WaitInput, Wake, run_wait_loop};
+use keepsight_msgs::*;
+use std::ops::ControlFlow;
+use std::time::Duration;
+
+#[derive(Parser)]
+#[command(about = "Publish or verify deterministic test messages on a keepsight topic")]
+struct Cli {
+    /// Run namespace to join.
+    #[arg(long)]
+    run_id: String,
+    /// Seed of the test pattern (both sides must agree).
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Publish `count` pattern messages, `interval_ms` apart.
+    Publish {
+        topic: String,
+        #[arg(long, default_value_t = 10)]
+        count: u64,
+        #[arg(long, default_value_t = 5)]
+        interval_ms: u64,
+        /// Keep the publisher alive this long after the last message.
+        #[arg(long, default_value_t = 0)]
+        linger_ms: u64,
+    },
+    /// Wait on the listener and verify messages until `count` arrived.
+    Subscribe {
+        topic: String,
+        #[arg(long, default_value_t = 10)]
+        count: u64,
+        #[arg(long, default_value_t = 10_000)]
+        timeout_ms: u64,
+    },
+    /// Open `vision/pose` with a type of the same name but another layout.
+    SubscribeMismatched,
+}
+
+/// Deterministic, field-covering test content for a message type.
+trait Pattern: Sized + Copy + PartialEq + core::fmt::Debug + ZeroCopySend + 'static {
+    fn pattern(seed: u64, seq: u64) -> Self;
+    fn seq_of(&self) -> u64;
+}
+
+fn f(seed: u64, seq: u64, k: u64) -> f64 {
+    (seed as f64) * 1000.0 + (seq as f64) + (k as f64) * 0.125 + 1.0 / 3.0
+}
+
+fn pose(seed: u64, seq: u64, k: u64) -> Pose2 {
+    Pose2 {
+        x_m: f(seed, seq, k),
+        y_m: -f(seed, seq, k + 1),
+        psi_rad: f(seed, seq, k + 2) * 1e-3,
+    }
+}
+
+fn pick<T: Copy>(all: &[T], i: u64) -> T {
+    all[(i as usize) % all.len()]
+}
+
+impl Pattern for PoseEstimate {
+    fn pattern(seed: u64, seq: u64) -> Self {
+        let mut leds = [[0f32; 2]; 4];
+        for (i, l) in leds.iter_mut().enumerate() {
+            *l = [seq as f32 + i as f32 * 0.25, seed as f32 - i as f32 * 0.5];
+        }
+        PoseEstimate {
+            frame_seq: seq,
+            capture_time_ns: seed << 32 | seq,
+            publish_time_ns: (seed << 32 | seq) + 17,
+            valid: seq.is_multiple_of(2),
+            reason: pick(PoseInvalidReason::ALL, seq),
+            pose: pose(seed, seq, 0),
+            r_m: f(seed, seq, 3),
+            theta_rad: f(seed, seq, 4),
+            phi_rad: f(seed, seq, 5),
+            u_left_px: f(seed, seq, 6),
+            u_right_px: f(seed, seq, 7),
+            leds_found: (seq % 5) as u32,
+            leds_px: leds,
+            reprojection_error_px: f(seed, seq, 8),
+            truth: pose(seed, seq, 9),
+            truth_valid: seq.is_multiple_of(3),
+        }
+    }
+    fn seq_of(&self) -> u64 {
+        self.frame_seq
+    }
+}
+
+impl Pattern for VelocityCommand {
+    fn pattern(seed: u64, seq: u64) -> Self {
+        VelocityCommand {
+            seq,
+            source_frame_seq: seq + 1,
+            source_capture_time_ns: seed << 32 | seq,
+            source_pose_time_ns: (seed << 32 | seq) + 3,
+            publish_time_ns: (seed << 32 | seq) + 5,
+            v_mps: f(seed, seq, 0),
+            omega_radps: -f(seed, seq, 1),
+            mode: pick(ControlMode::ALL, seq),
+            direction: pick(Direction::ALL, seq),
+        }
+    }
+    fn seq_of(&self) -> u64 {
+        self.seq
+    }
+}
+
+impl Pattern for PlantState {
+    fn pattern(seed: u64, seq: u64) -> Self {
+        PlantState {
+            seq,
+            time_ns: seed << 32 | seq,
+            pose: pose(seed, seq, 0),
+            v_mps: f(seed, seq, 3),
+            omega_radps: f(seed, seq, 4),
+            watchdog: pick(WatchdogState::ALL, seq),
+            applied_command_seq: seq + 2,
+            applied_source_frame_seq: seq + 3,
+            applied_source_capture_time_ns: seq + 4,
+            applied_command_publish_time_ns: seq + 5,
+            applied_time_ns: seq + 6,
+            path_length_m: f(seed, seq, 5),
+        }
+    }
+    fn seq_of(&self) -> u64 {
+        self.seq
+    }
+}
+
+impl Pattern for ControlStatus {
+    fn pattern(seed: u64, seq: u64) -> Self {
+        ControlStatus {
+            time_ns: seed << 32 | seq,
+            mode: pick(ControlMode::ALL, seq),
+            direction: pick(Direction::ALL, seq),
+            goal_reached: seq % 2 == 1,
+            fault: pick(ControllerFault::ALL, seq),
+            e_r_m: f(seed, seq, 0),
+            e_theta_rad: f(seed, seq, 1),
+            e_psi_rad: f(seed, seq, 2),
+            poses_processed: seq * 3,
+            mode_switches: seq * 7,
+            last_frame_seq: seq,
+        }
+    }
+    fn seq_of(&self) -> u64 {
+        self.time_ns & 0xffff_ffff
+    }
+}
+
+const FRAME_W: u32 = 640;
+const FRAME_H: u32 = 480;
+
+fn frame_header(seed: u64, seq: u64) -> FrameHeader {
+    FrameHeader {
+        seq,
+        capture_time_ns: seed << 32 | seq,
+        publish_time_ns: (seed << 32 | seq) + 11,
+        width_px: FRAME_W,
+        height_px: FRAME_H,
+        stride_bytes: FRAME_W,
+        pixel_format: PixelFormat::Gray8,
+        truth: pose(seed, seq, 0),
+        truth_valid: true,
+        plant_state_seq: seq + 9,
+    }
+}
+
+fn frame_byte(seed: u64, seq: u64, i: usize) -> u8 {
+    ((i as u64).wrapping_mul(2_654_435_761) ^ seed.wrapping_mul(31) ^ seq.wrapping_mul(131)) as u8
+}
+
+fn main() {
+    let cli = Cli::parse();
+    let code = match run(&cli) {
+        Ok(()) => 0,
+        Err(e) => {
+            eprintln!("keepsight-ipc-probe: {e}");
+            3
+        }
+    };
+    std::process::exit(code);
+}
+
+fn run(cli: &Cli) -> Result<(), Box<dyn std::error::Error>> {
+    let ns = RunNamespace::new(&cli.run_id)?;
+    let me = Participant::join(&ns, &format!("probe-{}", std::process::id()))?;
+    match &cli.command {
+        Command::Publish {
+            topic,
+            count,
+            interval_ms,
+            linger_ms,
+        } => {
+            let interval = Duration::from_millis(*interval_ms);
+            let linger = Duration::from_millis(*linger_ms);
+            let (seed, n) = (cli.seed, *count);
+            match topic.as_str() {
+                topics::VISION_POSE => {
+                    publish::<PoseEstimate>(&me, topic, seed, n, interval, linger)?
+                }
+                topics::CONTROL_COMMAND => {
+                    publish::<VelocityCommand>(&me, topic, seed, n, interval, linger)?
+                }
+                topics::PLANT_STATE => {
+                    publish::<PlantState>(&me, topic, seed, n, interval, linger)?
+                }
+                topics::CONTROL_STATUS => {
+                    publish::<ControlStatus>(&me, topic, seed, n, interval, linger)?
+                }
+                topics::CAMERA_FRAME => {
+                    let publisher = me.frame_publisher(topic, (FRAME_W * FRAME_H) as usize)?;
+                    println!("ready");
+                    for seq in 0..*count {
+                        let mut loan = publisher.loan((FRAME_W * FRAME_H) as usize, 0)?;
+                        *loan.header_mut() = frame_header(cli.seed, seq);
+                        for (i, b) in loan.pixels_mut().iter_mut().enumerate() {
+                            *b = frame_byte(cli.seed, seq, i);
+                        }
+                        loan.send()?;
+                        std::thread::sleep(interval);
+                    }
+                    println!("published {count}");
+                    std::thread::sleep(linger);
+                }
+                other => return Err(format!("unknown topic `{other}`").into()),
+            }
+            Ok(())
+        }
+        Command::Subscribe {
+            topic,
+            count,
+            timeout_ms,
+        } => {
+            let timeout = Duration::from_millis(*timeout_ms);
+            let (received, wakes) = match topic.as_str() {
+                topics::VISION_POSE => {
+                    verify::<PoseEstimate>(&me, topic, cli.seed, *count, timeout)?
+                }
+                topics::CONTROL_COMMAND => {
+                    verify::<VelocityCommand>(&me, topic, cli.seed, *count, timeout)?
+                }
+                topics::PLANT_STATE => verify::<PlantState>(&me, topic, cli.seed, *count, timeout)?,
+                topics::CONTROL_STATUS => {
+                    verify::<ControlStatus>(&me, topic, cli.seed, *count, timeout)?
+                }
+                topics::CAMERA_FRAME => verify_frames(&me, topic, cli.seed, *count, timeout)?,
+                other => return Err(format!("unknown topic `{other}`").into()),
+            };
+            println!("verified {received} wakes {wakes}");
+            Ok(())
+        }
+        Command::SubscribeMismatched => {
+            #[derive(Debug, Clone, Copy, ZeroCopySend)]
+            #[repr(C)]
+            #[type_name("keepsight::PoseEstimate_v1")]
+            struct OtherLayout {
+                frame_seq: u64,
+            }
+            let _sub = me.subscriber::<OtherLayout>(topics::VISION_POSE)?;
+            Err("opened a topic with a mismatched layout without error".into())
+        }
+    }
+}
+
+fn publish<T: Pattern>(
+    me: &Participant,
+    topic: &str,
+    seed: u64,
+    count: u64,
+    interval: Duration,
+    linger: Duration,
+) -> Result<(), Box<dyn std::error::Error>> {
+    let publisher = me.publisher::<T>(topic)?;
+    println!("ready");
+    for seq in 0..count {
+        publisher.send(T::pattern(seed, seq))?;
+        std::thread::sleep(interval);
+    }
+    println!("published {count}");
+    std::thread::sleep(linger);
+    Ok(())
+}
+
+/// Waits on the listener until `count` verified messages arrived; returns (received, wakes).
+fn verify<T: Pattern>(
+    me: &Participant,
+    topic: &str,
+    seed: u64,
+    count: u64,
+    timeout: Duration,
+) -> Result<(u64, u64), Box<dyn std::error::Error>> {
+    let sub = me.subscriber::<T>(topic)?;
+    println!("ready");
+    let mut received = 0;
+    let mut wakes = 0;
+    let mut failure: Option<String> = None;
+    let exit = run_wait_loop(&[WaitInput::with_deadline(&sub, timeout)], None, |wake| {
+        match wake {
+            Wake::Data(_) => {
+                wakes += 1;
+                let drained = sub.drain(|m| {
+                    let expected = T::pattern(seed, m.seq_of());
+                    if *m != expected && failure.is_none() {
+                        failure = Some(format!("got {m:?}, expected {expected:?}"));
+                    }
+                    received += 1;
+                });
+                if let Err(e) = drained {
+                    failure = Some(e.to_string());
+                }
+            }
+            Wake::Deadline(_) => failure = Some(format!("timed out after {received} messages")),
+            Wake::PublisherDied(_) | Wake::Tick => {}
+        }
+        if failure.is_some() || received >= count {
+            ControlFlow::Break(())
+        } else {
+            ControlFlow::Continue(())
+        }
+    })?;
+    if let Some(f) = failure {
+        return Err(f.into());
+    }
+    if exit == LoopExit::Terminated {
+        return Err("terminated by signal".into());
+    }
+    Ok((received, wakes))
+}
+
+fn verify_frames(
+    me: &Participant,
+    topic: &str,
+    seed: u64,
+    count: u64,
+    timeout: Duration,
+) -> Result<(u64, u64), Box<dyn std::error::Error>> {
+    let sub = me.frame_subscriber(topic)?;
+    println!("ready");
+    let mut received = 0;
+    let mut wakes = 0;
+    let mut failure: Option<String> = None;
+    run_wait_loop(&[WaitInput::with_deadline(&sub, timeout)], None, |wake| {
+        match wake {
+            Wake::Data(_) => {
+                wakes += 1;
+                match sub.latest() {
+                    Ok(Some(frame)) => {
+                        let h = *frame.header();
+                        let expected = frame_header(seed, h.seq);
+                        if h != expected {
+                            failure = Some(format!("header {h:?}, expected {expected:?}"));
+                        } else if frame.pixels().len() != h.payload_len() {
+                            failure = Some(format!("payload of {} bytes", frame.pixels().len()));
+                        } else if let Some(i) = frame
+                            .pixels()
+                            .iter()
+                            .enumerate()
+                            .position(|(i, &b)| b != frame_byte(seed, h.seq, i))
+                        {
+                            failure = Some(format!("frame {} differs at byte {i}", h.seq));
+                        }
+                        received += 1;
+                    }
+                    Ok(None) => {}
+                    Err(e) => failure = Some(e.to_string()),
+                }
+            }
+            Wake::Deadline(_) => failure = Some(format!("timed out after {received} frames")),
+            Wake::PublisherDied(_) | Wake::Tick => {}
+        }
+        if failure.is_some() || received >= count {
+            ControlFlow::Break(())
+        } else {
+            ControlFlow::Continue(())
+        }
+    })?;
+    match failure {
+        Some(f) => Err(f.into()),
+        None => Ok((received, wakes)),
+    }
+}

@@ -1,0 +1,37 @@
+//! The only place keepsight talks to iceoryx2 directly.
+//!
+//! - [`RunNamespace`]: a run id's own iceoryx2 prefix and root path, contract check, cleanup
+//!   of dead nodes, removal of everything the run created;
+//! - [`Participant`]: one process's node, handing out typed [`Publisher`]/[`Subscriber`]
+//!   pairs (each with a notifier / listener on an event service of the same name) and
+//!   zero-copy [`FramePublisher`]/[`FrameSubscriber`] for `camera/frame`;
+//! - [`run_wait_loop`]: block on several inputs with per-input deadlines and a tick,
+//!   returning on SIGINT/SIGTERM;
+//! - [`qos_for`]: the per-topic shared-memory sizing every process shares.
+
+mod clock;
+mod contract;
+mod error;
+mod namespace;
+mod ports;
+mod qos;
+mod wait;
+
+pub use clock::monotonic_ns;
+pub use contract::Contract;
+pub use error::IpcError;
+pub use namespace::{
+    CleanupReport, DEFAULT_IPC_BASE, IPC_BASE_ENV, NodeInfo, RUN_ID_ENV, RunNamespace, SHM_DIR,
+};
+pub use ports::{
+    DATA_EVENT, Frame, FrameLoan, FramePublisher, FrameSubscriber, Ipc, PUBLISHER_DEAD_EVENT,
+    Participant, Publisher, Subscriber, Wakeable,
+};
+pub use qos::{TopicQos, chunks_per_publisher, qos_for};
+pub use wait::{LoopExit, WaitInput, Wake, run_wait_loop};
+
+/// Routes iceoryx2's own log records (target `iceoryx2_bb_loggers`) at `level` and above into
+/// `tracing`; call once at process start, after installing the tracing subscriber.
+pub fn init_iceoryx2_logging() {
+    iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Warn);
+}

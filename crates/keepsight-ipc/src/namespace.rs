@@ -1,0 +1,266 @@
+//! A run namespace: its own iceoryx2 `global.prefix` and root path, derived from a run id, so
+//! two runs (or two tests) on one machine never see each other.
+
+use crate::error::IpcError;
+use iceoryx2::node::NodeView;
+use iceoryx2::prelude::*;
+use std::path::{Path as StdPath, PathBuf};
+
+/// Environment variable that carries the run id to child processes.
+pub const RUN_ID_ENV: &str = "KEEPSIGHT_RUN_ID";
+/// Environment variable that overrides the base directory of namespace root paths.
+pub const IPC_BASE_ENV: &str = "KEEPSIGHT_IPC_DIR";
+/// Default base directory of namespace root paths.
+pub const DEFAULT_IPC_BASE: &str = "/tmp/keepsight";
+/// Where iceoryx2 puts its shared-memory segments on Linux.
+pub const SHM_DIR: &str = "/dev/shm";
+const CONTRACT_FILE: &str = "keepsight-contract";
+
+/// A node seen in a namespace.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct NodeInfo {
+    /// Node name (the service name, e.g. `controller`).
+    pub name: String,
+    /// Process id of the node's process, if its details were readable.
+    pub pid: Option<i32>,
+    /// Whether the node's process is alive.
+    pub alive: bool,
+}
+
+/// What a cleanup of dead nodes achieved.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct CleanupReport {
+    /// Dead nodes whose resources were removed.
+    pub removed: u32,
+    /// Dead nodes whose resources could not be removed.
+    pub failed: u32,
+}
+
+/// A run namespace (iceoryx2 prefix + root path) derived from a run id.
+#[derive(Debug, Clone)]
+pub struct RunNamespace {
+    run_id: String,
+    prefix: String,
+    root: PathBuf,
+    config: Config,
+}
+
+impl RunNamespace {
+    /// The namespace of `run_id` under the default base directory (or `$KEEPSIGHT_IPC_DIR`).
+    /// Run ids are 1-48 characters of `[A-Za-z0-9_-]`.
+    pub fn new(run_id: &str) -> Result<Self, IpcError> {
+        let base = std::env::var_os(IPC_BASE_ENV)
+            .map(PathBuf::from)
+            .unwrap_or_else(|| PathBuf::from(DEFAULT_IPC_BASE));
+        Self::with_base(run_id, &base)
+    }
+
+    /// The namespace of the run id in `$KEEPSIGHT_RUN_ID` (set by the supervisor for children).
+    pub fn from_env() -> Result<Self, IpcError> {
+        let id = std::env::var(RUN_ID_ENV).map_err(|_| IpcError::InvalidRunId {
+            run_id: String::new(),
+            reason: format!("{RUN_ID_ENV} is not set; pass --run-id or start the service through `keepsight run`"),
+        })?;
+        Self::new(&id)
+    }
+
+    /// The namespace of `run_id` with its root under `base`.
+    pub fn with_base(run_id: &str, base: &StdPath) -> Result<Self, IpcError> {
+        let invalid = |reason: &str| IpcError::InvalidRunId {
+            run_id: run_id.to_owned(),
+            reason: reason.to_owned(),
+        };
+        if run_id.is_empty() || run_id.len() > 48 {
+            return Err(invalid("must be 1-48 characters long"));
+        }
+        if !run_id
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
+        {
+            return Err(invalid("may contain only letters, digits, '_' and '-'"));
+        }
+        let prefix = format!("ks_{run_id}_");
+        let root = base.join(run_id);
+        let mut config = Config::default();
+        config.global.prefix =
+            FileName::new(prefix.as_bytes()).map_err(|e| invalid(&format!("{e:?}")))?;
+        let mut root_str = root.display().to_string();
+        root_str.push('/');
+        config.global.set_root_path(
+            &Path::new(root_str.as_bytes()).map_err(|e| invalid(&format!("{e:?}")))?,
+        );
+        Ok(RunNamespace {
+            run_id: run_id.to_owned(),
+            prefix,
+            root,
+            config,
+        })
+    }
+
+    /// The run id.
+    pub fn run_id(&self) -> &str {
+        &self.run_id
+    }
+
+    /// The iceoryx2 file-name prefix of this namespace (shared-memory names start with it).
+    pub fn prefix(&self) -> &str {
+        &self.prefix
+    }
+
+    /// The iceoryx2 root path of this namespace (node and service files).
+    pub fn root(&self) -> &StdPath {
+        &self.root
+    }
+
+    /// The iceoryx2 configuration of this namespace.
+    pub fn config(&self) -> &Config {
+        &self.config
+    }
+
+    /// Records this build's iceoryx2 version and message contract in the namespace, or checks
+    /// them against what an earlier process of the run recorded.
+    pub fn check_contract(&self) -> Result<(), IpcError> {
+        let io = |operation, source| IpcError::Io {
+            run_id: self.run_id.clone(),
+            operation,
+            path: self.root.display().to_string(),
+            source,
+        };
+        std::fs::create_dir_all(&self.root).map_err(|e| io("create", e))?;
+        let path = self.root.join(CONTRACT_FILE);
+        let ours = crate::contract::Contract::of_this_build();
+        match std::fs::read_to_string(&path) {
+            Ok(text) => ours.check(&self.run_id, &text),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+                let tmp = self
+                    .root
+                    .join(format!("{CONTRACT_FILE}.{}", std::process::id()));
+                std::fs::write(&tmp, ours.to_text()).map_err(|e| io("write", e))?;
+                std::fs::rename(&tmp, &path).map_err(|e| io("rename", e))
+            }
+            Err(e) => Err(io("read", e)),
+        }
+    }
+
+    /// Lists the nodes of this namespace.
+    pub fn nodes(&self) -> Vec<NodeInfo> {
+        let mut out = Vec::new();
+        if !self.root.exists() {
+            return out;
+        }
+        let _ = Node::<ipc::Service>::list(&self.config, |state| {
+            let (view_details, alive) = match &state {
+                NodeState::Alive(v) => (v.details().clone(), true),
+                NodeState::Dead(v) => (v.details().clone(), false),
+                NodeState::Inaccessible(_) | NodeState::Undefined(_) => (None, false),
+            };
+            out.push(NodeInfo {
+                name: view_details
+                    .as_ref()
+                    .map(|d| d.name().to_string())
+                    .unwrap_or_default(),
+                pid: view_details.as_ref().map(|d| d.process_id().value()),
+                alive,
+            });
+            CallbackProgression::Continue
+        });
+        out
+    }
+
+    /// Removes the stale resources of every dead node in this namespace.
+    pub fn cleanup_dead_nodes(&self) -> CleanupReport {
+        let mut report = CleanupReport::default();
+        if !self.root.exists() {
+            return report;
+        }
+        let _ = Node::<ipc::Service>::list(&self.config, |state| {
+            if let NodeState::Dead(view) = state {
+                match view.try_remove_stale_resources() {
+                    Ok(()) => report.removed += 1,
+                    Err(_) => report.failed += 1,
+                }
+            }
+            CallbackProgression::Continue
+        });
+        report
+    }
+
+    /// Every file this namespace has in `/dev/shm` and its root directory (if it exists).
+    pub fn leftovers(&self) -> Vec<PathBuf> {
+        let mut out: Vec<PathBuf> = std::fs::read_dir(SHM_DIR)
+            .into_iter()
+            .flatten()
+            .flatten()
+            .filter(|e| e.file_name().to_string_lossy().starts_with(&self.prefix))
+            .map(|e| e.path())
+            .collect();
+        if self.root.exists() {
+            out.push(self.root.clone());
+        }
+        out
+    }
+
+    /// Removes everything the namespace created: its shared-memory files and its root
+    /// directory. Call only when no process of the run is alive any more.
+    pub fn remove_all(&self) -> Result<(), IpcError> {
+        for path in self.leftovers() {
+            let result = if path.is_dir() {
+                std::fs::remove_dir_all(&path)
+            } else {
+                std::fs::remove_file(&path)
+            };
+            match result {
+                Ok(()) => {}
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+                Err(source) => {
+                    return Err(IpcError::Io {
+                        run_id: self.run_id.clone(),
+                        operation: "remove",
+                        path: path.display().to_string(),
+                        source,
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Whether any node of this namespace is alive.
+    pub fn has_alive_nodes(&self) -> bool {
+        self.nodes().iter().any(|n| n.alive)
+    }
+
+    /// Removes the namespaces of earlier runs under this namespace's base directory whose
+    /// processes are all dead; returns the run ids removed. A namespace without any node that
+    /// is younger than 10 s counts as still starting and is left alone.
+    pub fn remove_stale_runs(&self) -> Vec<String> {
+        let Some(base) = self.root.parent() else {
+            return Vec::new();
+        };
+        let mut removed = Vec::new();
+        for entry in std::fs::read_dir(base).into_iter().flatten().flatten() {
+            let id = entry.file_name().to_string_lossy().into_owned();
+            if id == self.run_id || !entry.path().is_dir() {
+                continue;
+            }
+            let Ok(ns) = RunNamespace::with_base(&id, base) else {
+                continue;
+            };
+            let nodes = ns.nodes();
+            let starting = nodes.is_empty()
+                && entry
+                    .metadata()
+                    .and_then(|m| m.modified())
+                    .ok()
+                    .and_then(|t| t.elapsed().ok())
+                    .is_none_or(|age| age < std::time::Duration::from_secs(10));
+            if !starting && !nodes.iter().any(|n| n.alive) {
+                ns.cleanup_dead_nodes();
+                if ns.remove_all().is_ok() {
+                    removed.push(id);
+                }
+            }
+        }
+        removed
+    }
+}

@@ -1,0 +1,548 @@
+//! Typed ports: a publisher paired with a notifier, and a subscriber paired with a listener,
+//! over a pub-sub service and an event service of the same name.
+
+use crate::error::IpcError;
+use crate::namespace::RunNamespace;
+use crate::qos::{TopicQos, qos_for};
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::PublisherCreateError;
+use iceoryx2::prelude::*;
+use iceoryx2::sample::Sample;
+use iceoryx2::sample_mut::SampleMut;
+use iceoryx2::service::builder::publish_subscribe::{
+    PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError,
+};
+use keepsight_msgs::{FrameHeader, topics};
+use std::fmt::Debug;
+use std::time::Duration;
+
+/// The iceoryx2 service variant keepsight uses between processes.
+pub type Ipc = ipc::Service;
+
+/// Event id sent after every published sample.
+pub const DATA_EVENT: EventId = EventId::new(1);
+/// Event id iceoryx2 sends when a dead publisher's notifier is cleaned up.
+pub const PUBLISHER_DEAD_EVENT: EventId = EventId::new(2);
+const MAX_EVENT_ID: usize = 3;
+
+/// One process's membership in a run: an iceoryx2 node in the run's namespace.
+pub struct Participant {
+    node: Node<Ipc>,
+    run_id: String,
+}
+
+impl Participant {
+    /// Joins the namespace as node `name`, after checking the namespace's contract (same
+    /// iceoryx2 version and message layouts as this build). Termination signals are noted
+    /// by iceoryx2 and end [`crate::run_wait_loop`].
+    pub fn join(ns: &RunNamespace, name: &str) -> Result<Self, IpcError> {
+        ns.check_contract()?;
+        let node_name: NodeName = name
+            .try_into()
+            .map_err(|e| IpcError::port("node", "name node", e))?;
+        let node = NodeBuilder::new()
+            .name(&node_name)
+            .config(ns.config())
+            .create::<Ipc>()
+            .map_err(|e| IpcError::port("node", "create node", e))?;
+        Ok(Participant {
+            node,
+            run_id: ns.run_id().to_owned(),
+        })
+    }
+
+    /// The underlying iceoryx2 node.
+    pub fn node(&self) -> &Node<Ipc> {
+        &self.node
+    }
+
+    /// Removes stale resources of dead nodes (e.g. a killed predecessor of this process).
+    pub fn cleanup_dead_nodes(&self) -> u64 {
+        self.node.try_cleanup_dead_nodes().cleanups
+    }
+
+    fn event(&self, topic: &str, qos: &TopicQos) -> Result<EventPorts, IpcError> {
+        let name = service_name(topic)?;
+        let svc = self
+            .node
+            .service_builder(&name)
+            .event()
+            .max_notifiers(qos.max_publishers + 2)
+            .max_listeners(qos.max_subscribers + 2)
+            .max_nodes(qos.max_nodes)
+            .event_id_max_value(MAX_EVENT_ID)
+            .notifier_dead_event(PUBLISHER_DEAD_EVENT)
+            .open_or_create()
+            .map_err(|e| IpcError::port(topic, "open event service", e))?;
+        Ok(EventPorts { svc })
+    }
+
+    /// A publisher of `T` on `topic`, with its notifier.
+    pub fn publisher<T: Debug + ZeroCopySend + Copy + 'static>(
+        &self,
+        topic: &str,
+    ) -> Result<Publisher<T>, IpcError> {
+        let qos = qos_for(topic);
+        let svc = open_typed::<T>(&self.node, topic, &qos)?;
+        let publisher = self.retry_publisher(topic, || {
+            svc.publisher_builder()
+                .max_loaned_samples(qos.publisher_loans)
+                .create()
+        })?;
+        let notifier = self.event(topic, &qos)?.notifier(topic)?;
+        Ok(Publisher {
+            topic: topic.to_owned(),
+            publisher,
+            notifier,
+            _svc: svc,
+        })
+    }
+
+    /// A subscriber of `T` on `topic`, with its listener.
+    pub fn subscriber<T: Debug + ZeroCopySend + Copy + 'static>(
+        &self,
+        topic: &str,
+    ) -> Result<Subscriber<T>, IpcError> {
+        let qos = qos_for(topic);
+        let svc = open_typed::<T>(&self.node, topic, &qos)?;
+        let subscriber = svc
+            .subscriber_builder()
+            .create()
+            .map_err(|e| IpcError::port(topic, "create subscriber", e))?;
+        let listener = self.event(topic, &qos)?.listener(topic)?;
+        Ok(Subscriber {
+            topic: topic.to_owned(),
+            subscriber,
+            listener,
+            svc,
+        })
+    }
+
+    /// A publisher of `[u8]` frames with a [`FrameHeader`], sized for frames of up to
+    /// `max_frame_bytes`.
+    pub fn frame_publisher(
+        &self,
+        topic: &str,
+        max_frame_bytes: usize,
+    ) -> Result<FramePublisher, IpcError> {
+        let qos = qos_for(topic);
+        let svc = open_frames(&self.node, topic, &qos)?;
+        let publisher = self.retry_publisher(topic, || {
+            svc.publisher_builder()
+                .initial_max_slice_len(max_frame_bytes)
+                .allocation_strategy(AllocationStrategy::Static)
+                .max_loaned_samples(qos.publisher_loans)
+                .create()
+        })?;
+        let notifier = self.event(topic, &qos)?.notifier(topic)?;
+        Ok(FramePublisher {
+            topic: topic.to_owned(),
+            max_frame_bytes,
+            publisher,
+            notifier,
+            _svc: svc,
+        })
+    }
+
+    /// A subscriber of `[u8]` frames with a [`FrameHeader`] (latest frame only).
+    pub fn frame_subscriber(&self, topic: &str) -> Result<FrameSubscriber, IpcError> {
+        let qos = qos_for(topic);
+        let svc = open_frames(&self.node, topic, &qos)?;
+        let subscriber = svc
+            .subscriber_builder()
+            .create()
+            .map_err(|e| IpcError::port(topic, "create subscriber", e))?;
+        let listener = self.event(topic, &qos)?.listener(topic)?;
+        Ok(FrameSubscriber {
+            topic: topic.to_owned(),
+            subscriber,
+            listener,
+        })
+    }
+
+    /// Creates a publisher; when the topic's publisher slots are taken, removes dead nodes'
+    /// stale ports and retries for up to 500 ms before reporting a second publisher.
+    fn retry_publisher<P>(
+        &self,
+        topic: &str,
+        create: impl Fn() -> Result<P, PublisherCreateError>,
+    ) -> Result<P, IpcError> {
+        let deadline = std::time::Instant::now() + Duration::from_millis(500);
+        loop {
+            match create() {
+                Ok(p) => return Ok(p),
+                Err(PublisherCreateError::ExceedsMaxSupportedPublishers) => {
+                    self.node
+                        .blocking_cleanup_dead_nodes(Duration::from_millis(20));
+                    if std::time::Instant::now() >= deadline {
+                        return Err(if topic == topics::CONTROL_COMMAND {
+                            IpcError::SecondPublisher {
+                                topic: topic.to_owned(),
+                                run_id: self.run_id.clone(),
+                            }
+                        } else {
+                            IpcError::port(
+                                topic,
+                                "create publisher",
+                                "all publisher slots are taken by live processes",
+                            )
+                        });
+                    }
+                    std::thread::sleep(Duration::from_millis(20));
+                }
+                Err(e) => return Err(IpcError::port(topic, "create publisher", e)),
+            }
+        }
+    }
+}
+
+fn service_name(topic: &str) -> Result<ServiceName, IpcError> {
+    topic
+        .try_into()
+        .map_err(|e| IpcError::port(topic, "name service", e))
+}
+
+type TypedFactory<T> = iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, T, ()>;
+type FrameFactory =
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, [u8], FrameHeader>;
+
+/// Applies a [`TopicQos`] to a publish-subscribe service builder.
+macro_rules! with_qos {
+    ($builder:expr, $qos:expr) => {
+        $builder
+            .max_publishers($qos.max_publishers)
+            .max_subscribers($qos.max_subscribers)
+            .subscriber_max_buffer_size($qos.subscriber_buffer)
+            .subscriber_max_borrowed_samples($qos.subscriber_borrowed)
+            .history_size($qos.history)
+            .max_nodes($qos.max_nodes)
+            .enable_safe_overflow(true)
+    };
+}
+
+fn map_open_error(
+    topic: &str,
+    expected: String,
+    size_bytes: usize,
+    e: PublishSubscribeOpenOrCreateError,
+) -> IpcError {
+    match e {
+        PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(
+            PublishSubscribeOpenError::IncompatibleTypes,
+        ) => IpcError::TypeMismatch {
+            topic: topic.to_owned(),
+            expected,
+            size_bytes,
+        },
+        other => IpcError::port(topic, "open service", other),
+    }
+}
+
+/// Opens or creates a pub-sub service, retrying the transient states iceoryx2 reports while
+/// another process creates or removes the same service.
+fn open_retrying<F>(
+    topic: &str,
+    mut open: impl FnMut() -> Result<F, PublishSubscribeOpenOrCreateError>,
+) -> Result<F, PublishSubscribeOpenOrCreateError> {
+    let mut attempts = 0;
+    loop {
+        match open() {
+            Err(PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(
+                PublishSubscribeOpenError::IsMarkedForDestruction
+                | PublishSubscribeOpenError::ServiceInCorruptedState
+                | PublishSubscribeOpenError::DoesNotExist,
+            ))
+            | Err(PublishSubscribeOpenOrCreateError::SystemInFlux)
+                if attempts < 50 =>
+            {
+                attempts += 1;
+                tracing::debug!(topic, attempts, "service in transition, retrying");
+                std::thread::sleep(Duration::from_millis(10));
+            }
+            other => return other,
+        }
+    }
+}
+
+fn open_typed<T: Debug + ZeroCopySend + 'static>(
+    node: &Node<Ipc>,
+    topic: &str,
+    qos: &TopicQos,
+) -> Result<TypedFactory<T>, IpcError> {
+    let name = service_name(topic)?;
+    open_retrying(topic, || {
+        with_qos!(node.service_builder(&name).publish_subscribe::<T>(), qos).open_or_create()
+    })
+    .map_err(|e| {
+        // SAFETY: reads the compile-time type name.
+        let expected = unsafe { <T as ZeroCopySend>::type_name() }.to_owned();
+        map_open_error(topic, expected, core::mem::size_of::<T>(), e)
+    })
+}
+
+fn open_frames(node: &Node<Ipc>, topic: &str, qos: &TopicQos) -> Result<FrameFactory, IpcError> {
+    let name = service_name(topic)?;
+    open_retrying(topic, || {
+        with_qos!(
+            node.service_builder(&name)
+                .publish_subscribe::<[u8]>()
+                .user_header::<FrameHeader>(),
+            qos
+        )
+        .open_or_create()
+    })
+    .map_err(|e| {
+        // SAFETY: reads the compile-time type name.
+        let header = unsafe { <FrameHeader as ZeroCopySend>::type_name() };
+        map_open_error(
+            topic,
+            format!("[u8] with user header {header}"),
+            core::mem::size_of::<FrameHeader>(),
+            e,
+        )
+    })
+}
+
+struct EventPorts {
+    svc: iceoryx2::service::port_factory::event::PortFactory<Ipc>,
+}
+
+impl EventPorts {
+    fn notifier(&self, topic: &str) -> Result<Notifier<Ipc>, IpcError> {
+        self.svc
+            .notifier_builder()
+            .default_event_id(DATA_EVENT)
+            .create()
+            .map_err(|e| IpcError::port(topic, "create notifier", e))
+    }
+
+    fn listener(&self, topic: &str) -> Result<Listener<Ipc>, IpcError> {
+        self.svc
+            .listener_builder()
+            .create()
+            .map_err(|e| IpcError::port(topic, "create listener", e))
+    }
+}
+
+/// Publishes `T` samples and wakes the topic's subscribers.
+pub struct Publisher<T: Debug + ZeroCopySend + 'static> {
+    topic: String,
+    publisher: iceoryx2::port::publisher::Publisher<Ipc, T, ()>,
+    notifier: Notifier<Ipc>,
+    _svc: TypedFactory<T>,
+}
+
+impl<T: Debug + ZeroCopySend + Copy + 'static> Publisher<T> {
+    /// Writes `msg` into shared memory, delivers it and notifies the listeners; returns the
+    /// number of subscribers reached.
+    pub fn send(&self, msg: T) -> Result<usize, IpcError> {
+        let sample = self
+            .publisher
+            .loan_uninit()
+            .map_err(|e| IpcError::port(&self.topic, "loan", e))?;
+        let delivered = sample
+            .write_payload(msg)
+            .send()
+            .map_err(|e| IpcError::port(&self.topic, "send", e))?;
+        self.notifier
+            .notify()
+            .map_err(|e| IpcError::port(&self.topic, "notify", e))?;
+        Ok(delivered)
+    }
+
+    /// The topic name.
+    pub fn topic(&self) -> &str {
+        &self.topic
+    }
+}
+
+/// Receives `T` samples; blocks through its listener in [`crate::run_wait_loop`].
+pub struct Subscriber<T: Debug + ZeroCopySend + 'static> {
+    topic: String,
+    subscriber: iceoryx2::port::subscriber::Subscriber<Ipc, T, ()>,
+    listener: Listener<Ipc>,
+    svc: TypedFactory<T>,
+}
+
+impl<T: Debug + ZeroCopySend + Copy + 'static> Subscriber<T> {
+    /// Hands every queued sample to `f` in arrival order; returns how many there were.
+    pub fn drain(&self, mut f: impl FnMut(&T)) -> Result<usize, IpcError> {
+        let mut n = 0;
+        while let Some(sample) = self
+            .subscriber
+            .receive()
+            .map_err(|e| IpcError::port(&self.topic, "receive", e))?
+        {
+            f(sample.payload());
+            n += 1;
+        }
+        Ok(n)
+    }
+
+    /// Drains the queue and returns the newest sample, if any arrived.
+    pub fn latest(&self) -> Result<Option<T>, IpcError> {
+        let mut last = None;
+        self.drain(|m| last = Some(*m))?;
+        Ok(last)
+    }
+
+    /// Number of publishers currently connected to the topic.
+    pub fn publisher_count(&self) -> usize {
+        self.svc.dynamic_config().number_of_publishers()
+    }
+
+    /// The topic name.
+    pub fn topic(&self) -> &str {
+        &self.topic
+    }
+}
+
+/// Publishes camera frames written in place into shared memory.
+pub struct FramePublisher {
+    topic: String,
+    max_frame_bytes: usize,
+    publisher: iceoryx2::port::publisher::Publisher<Ipc, [u8], FrameHeader>,
+    notifier: Notifier<Ipc>,
+    _svc: FrameFactory,
+}
+
+/// A frame being written in shared memory; [`FrameLoan::send`] publishes it.
+pub struct FrameLoan<'a> {
+    sample: SampleMut<Ipc, [u8], FrameHeader>,
+    owner: &'a FramePublisher,
+}
+
+impl FramePublisher {
+    /// Loans a `len`-byte frame in shared memory with every byte set to `fill` (e.g. the
+    /// background level), for the caller to render or capture into.
+    pub fn loan(&self, len: usize, fill: u8) -> Result<FrameLoan<'_>, IpcError> {
+        if len > self.max_frame_bytes {
+            return Err(IpcError::FrameTooLarge {
+                topic: self.topic.clone(),
+                requested_bytes: len,
+                max_bytes: self.max_frame_bytes,
+            });
+        }
+        let mut uninit = self
+            .publisher
+            .loan_slice_uninit(len)
+            .map_err(|e| IpcError::port(&self.topic, "loan", e))?;
+        let payload = uninit.payload_mut();
+        // SAFETY: `payload` is `len` writable bytes; after filling every byte it is initialized.
+        let sample = unsafe {
+            core::ptr::write_bytes(payload.as_mut_ptr(), fill, payload.len());
+            uninit.assume_init()
+        };
+        Ok(FrameLoan {
+            sample,
+            owner: self,
+        })
+    }
+
+    /// The topic name.
+    pub fn topic(&self) -> &str {
+        &self.topic
+    }
+
+    /// Largest frame this publisher can send, bytes.
+    pub fn max_frame_bytes(&self) -> usize {
+        self.max_frame_bytes
+    }
+}
+
+impl FrameLoan<'_> {
+    /// The frame's pixels in shared memory.
+    pub fn pixels_mut(&mut self) -> &mut [u8] {
+        self.sample.payload_mut()
+    }
+
+    /// The frame's header.
+    pub fn header_mut(&mut self) -> &mut FrameHeader {
+        self.sample.user_header_mut()
+    }
+
+    /// Publishes the frame and notifies the listeners; returns the subscribers reached.
+    pub fn send(self) -> Result<usize, IpcError> {
+        let topic = &self.owner.topic;
+        let delivered = self
+            .sample
+            .send()
+            .map_err(|e| IpcError::port(topic, "send", e))?;
+        self.owner
+            .notifier
+            .notify()
+            .map_err(|e| IpcError::port(topic, "notify", e))?;
+        Ok(delivered)
+    }
+}
+
+/// Receives camera frames (latest only) without copying them.
+pub struct FrameSubscriber {
+    topic: String,
+    subscriber: iceoryx2::port::subscriber::Subscriber<Ipc, [u8], FrameHeader>,
+    listener: Listener<Ipc>,
+}
+
+/// A received frame, still in shared memory; dropping it returns the memory.
+pub struct Frame {
+    sample: Sample<Ipc, [u8], FrameHeader>,
+}
+
+impl Frame {
+    /// The frame header.
+    pub fn header(&self) -> &FrameHeader {
+        self.sample.user_header()
+    }
+
+    /// The pixels.
+    pub fn pixels(&self) -> &[u8] {
+        self.sample.payload()
+    }
+}
+
+impl FrameSubscriber {
+    /// The newest queued frame, if any (older ones are released).
+    pub fn latest(&self) -> Result<Option<Frame>, IpcError> {
+        let mut last = None;
+        while let Some(sample) = self
+            .subscriber
+            .receive()
+            .map_err(|e| IpcError::port(&self.topic, "receive", e))?
+        {
+            last = Some(Frame { sample });
+        }
+        Ok(last)
+    }
+
+    /// The topic name.
+    pub fn topic(&self) -> &str {
+        &self.topic
+    }
+}
+
+/// Something the wait loop can block on: a port with a listener.
+pub trait Wakeable {
+    /// The listener woken by the topic's publishers.
+    fn listener(&self) -> &Listener<Ipc>;
+    /// The topic name (for logs and errors).
+    fn topic_name(&self) -> &str;
+}
+
+impl<T: Debug + ZeroCopySend + 'static> Wakeable for Subscriber<T> {
+    fn listener(&self) -> &Listener<Ipc> {
+        &self.listener
+    }
+    fn topic_name(&self) -> &str {
+        &self.topic
+    }
+}
+
+impl Wakeable for FrameSubscriber {
+    fn listener(&self) -> &Listener<Ipc> {
+        &self.listener
+    }
+    fn topic_name(&self) -> &str {
+        &self.topic
+    }
+}

@@ -1,0 +1,146 @@
+//! The wait loop: blocks on several inputs' listeners (never spins), with an optional
+//! deadline per input (for watchdogs) and an optional interval tick; returns cleanly on
+//! SIGINT/SIGTERM.
+
+use crate::error::IpcError;
+use crate::ports::{Ipc, PUBLISHER_DEAD_EVENT, Wakeable};
+use iceoryx2::prelude::*;
+use iceoryx2::waitset::WaitSetRunResult;
+use std::ops::ControlFlow;
+use std::time::Duration;
+
+/// One input of the wait loop.
+pub struct WaitInput<'a> {
+    /// The port to block on.
+    pub source: &'a dyn Wakeable,
+    /// Report [`Wake::Deadline`] when this input is silent for this long.
+    pub deadline: Option<Duration>,
+}
+
+impl<'a> WaitInput<'a> {
+    /// An input without a deadline.
+    pub fn new(source: &'a dyn Wakeable) -> Self {
+        WaitInput {
+            source,
+            deadline: None,
+        }
+    }
+
+    /// An input that reports [`Wake::Deadline`] after `deadline` of silence.
+    pub fn with_deadline(source: &'a dyn Wakeable, deadline: Duration) -> Self {
+        WaitInput {
+            source,
+            deadline: Some(deadline),
+        }
+    }
+}
+
+/// Why the loop woke up.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Wake {
+    /// Input `i` was notified: new samples are queued (drain them all).
+    Data(usize),
+    /// Input `i` was silent for longer than its deadline.
+    Deadline(usize),
+    /// A publisher of input `i` died and its resources were cleaned up.
+    PublisherDied(usize),
+    /// The interval tick fired.
+    Tick,
+}
+
+/// How the loop ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LoopExit {
+    /// The callback returned `ControlFlow::Break`.
+    Stopped,
+    /// SIGINT or SIGTERM arrived.
+    Terminated,
+}
+
+/// Blocks on `inputs` (and the optional `tick`) and calls `on_wake` for every wake-up until it
+/// breaks or a termination signal arrives. Listener notifications are consumed before
+/// `on_wake` runs, so the loop never busy-waits.
+pub fn run_wait_loop(
+    inputs: &[WaitInput<'_>],
+    tick: Option<Duration>,
+    mut on_wake: impl FnMut(Wake) -> ControlFlow<()>,
+) -> Result<LoopExit, IpcError> {
+    let waitset = WaitSetBuilder::new()
+        .create::<Ipc>()
+        .map_err(|e| IpcError::port("waitset", "create waitset", e))?;
+    let mut guards = Vec::with_capacity(inputs.len());
+    for input in inputs {
+        let listener = input.source.listener();
+        let guard = match input.deadline {
+            Some(d) => waitset.attach_deadline(listener, d),
+            None => waitset.attach_notification(listener),
+        }
+        .map_err(|e| IpcError::port(input.source.topic_name(), "attach to waitset", e))?;
+        guards.push(guard);
+    }
+    let tick_guard = match tick {
+        Some(t) => Some(
+            waitset
+                .attach_interval(t)
+                .map_err(|e| IpcError::port("waitset", "attach interval", e))?,
+        ),
+        None => None,
+    };
+    let mut stopped = false;
+    let mut error = None;
+    let result = waitset.wait_and_process(|id| {
+        let mut flow = ControlFlow::Continue(());
+        if let Some(g) = &tick_guard
+            && id.has_event_from(g)
+        {
+            flow = on_wake(Wake::Tick);
+        }
+        for (i, guard) in guards.iter().enumerate() {
+            if flow.is_break() {
+                break;
+            }
+            if id.has_event_from(guard) {
+                let mut data = false;
+                let mut died = false;
+                if let Err(e) = inputs[i].source.listener().try_wait(|ev| {
+                    if ev.id == PUBLISHER_DEAD_EVENT {
+                        died = true;
+                    } else {
+                        data = true;
+                    }
+                }) {
+                    error = Some(IpcError::port(inputs[i].source.topic_name(), "wait", e));
+                    flow = ControlFlow::Break(());
+                    break;
+                }
+                if died {
+                    flow = on_wake(Wake::PublisherDied(i));
+                }
+                if data && flow.is_continue() {
+                    flow = on_wake(Wake::Data(i));
+                }
+            } else if id.has_missed_deadline(guard) {
+                flow = on_wake(Wake::Deadline(i));
+            }
+        }
+        if flow.is_break() {
+            stopped = true;
+            CallbackProgression::Stop
+        } else {
+            CallbackProgression::Continue
+        }
+    });
+    if let Some(e) = error {
+        return Err(e);
+    }
+    match result {
+        Ok(WaitSetRunResult::StopRequest) if stopped => Ok(LoopExit::Stopped),
+        Ok(WaitSetRunResult::StopRequest) | Ok(WaitSetRunResult::AllEventsHandled) => {
+            Ok(LoopExit::Stopped)
+        }
+        Ok(WaitSetRunResult::TerminationRequest) | Ok(WaitSetRunResult::Interrupt) => {
+            Ok(LoopExit::Terminated)
+        }
+        Err(e) => Err(IpcError::port("waitset", "wait", e)),
+    }
+}
