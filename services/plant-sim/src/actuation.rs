@@ -78,7 +78,7 @@ mod tests {
         let mut b = Disturbance::new(&cfg, 3);
         for _ in 0..100 {
             let (v, w) = a.realize(0.3, 0.0);
-            assert!(v <= 0.3 && v >= 0.3 * 0.8 - 1e-12, "{v}");
+            assert!((0.3 * 0.8 - 1e-12..=0.3).contains(&v), "{v}");
             assert!(w.abs() <= 0.3 * 0.2 / cfg.wheel_base_m + 1e-12);
             assert_eq!((v, w), b.realize(0.3, 0.0));
         }
