@@ -51,6 +51,8 @@ enum Command {
     },
     /// Open `vision/pose` with a type of the same name but another layout.
     SubscribeMismatched,
+    /// Print the shared memory each topic takes with one publisher and one subscriber.
+    Footprint,
 }
 
 /// Deterministic, field-covering test content for a message type.
@@ -269,6 +271,7 @@ fn run(cli: &Cli) -> Result<(), Box<dyn std::error::Error>> {
             println!("verified {received} wakes {wakes}");
             Ok(())
         }
+        Command::Footprint => footprint(&ns, &me),
         Command::SubscribeMismatched => {
             #[derive(Debug, Clone, Copy, ZeroCopySend)]
             #[repr(C)]
@@ -398,4 +401,83 @@ fn verify_frames(
         Some(f) => Err(f.into()),
         None => Ok((received, wakes)),
     }
+}
+
+fn shm_bytes(ns: &RunNamespace) -> std::collections::BTreeMap<String, u64> {
+    ns.leftovers()
+        .into_iter()
+        .filter(|p| p.starts_with(keepsight_ipc::SHM_DIR))
+        .filter_map(|p| Some((p.display().to_string(), std::fs::metadata(&p).ok()?.len())))
+        .collect()
+}
+
+/// Opens each topic with one publisher and one subscriber and reports the shared memory that
+/// added (file sizes in /dev/shm; pages are only touched when written).
+fn footprint(ns: &RunNamespace, me: &Participant) -> Result<(), Box<dyn std::error::Error>> {
+    println!("| topic | payload | chunks per publisher | shared memory (1 pub + 1 sub) |");
+    println!("|---|---|---|---|");
+    let measure = |topic: &str,
+                   payload: String,
+                   open: &dyn Fn() -> Result<Box<dyn std::any::Any>, keepsight_ipc::IpcError>|
+     -> Result<(), Box<dyn std::error::Error>> {
+        let before = shm_bytes(ns);
+        let ports = open()?;
+        let after = shm_bytes(ns);
+        let added: u64 = after
+            .iter()
+            .filter(|(k, _)| !before.contains_key(*k))
+            .map(|(_, v)| v)
+            .sum();
+        drop(ports);
+        println!(
+            "| `{topic}` | {payload} | {} | {:.1} KiB |",
+            keepsight_ipc::chunks_per_publisher(topic),
+            added as f64 / 1024.0
+        );
+        Ok(())
+    };
+    fn pair<T: Pattern>(
+        me: &Participant,
+        topic: &str,
+    ) -> Result<Box<dyn std::any::Any>, keepsight_ipc::IpcError> {
+        Ok(Box::new((
+            me.publisher::<T>(topic)?,
+            me.subscriber::<T>(topic)?,
+        )))
+    }
+    let frame = (FRAME_W * FRAME_H) as usize;
+    measure(
+        topics::CAMERA_FRAME,
+        format!(
+            "{frame} B frame + {} B header",
+            core::mem::size_of::<FrameHeader>()
+        ),
+        &|| {
+            Ok(Box::new((
+                me.frame_publisher(topics::CAMERA_FRAME, frame)?,
+                me.frame_subscriber(topics::CAMERA_FRAME)?,
+            )))
+        },
+    )?;
+    measure(
+        topics::VISION_POSE,
+        format!("{} B", core::mem::size_of::<PoseEstimate>()),
+        &|| pair::<PoseEstimate>(me, topics::VISION_POSE),
+    )?;
+    measure(
+        topics::CONTROL_COMMAND,
+        format!("{} B", core::mem::size_of::<VelocityCommand>()),
+        &|| pair::<VelocityCommand>(me, topics::CONTROL_COMMAND),
+    )?;
+    measure(
+        topics::PLANT_STATE,
+        format!("{} B", core::mem::size_of::<PlantState>()),
+        &|| pair::<PlantState>(me, topics::PLANT_STATE),
+    )?;
+    measure(
+        topics::CONTROL_STATUS,
+        format!("{} B", core::mem::size_of::<ControlStatus>()),
+        &|| pair::<ControlStatus>(me, topics::CONTROL_STATUS),
+    )?;
+    Ok(())
 }
