@@ -94,6 +94,9 @@ pub struct SyntheticCameraConfig {
     pub exposure_ms: f64,
     /// Bright lights that are not LEDs.
     pub distractors: Vec<DistractorConfig>,
+    /// LEDs hidden from the camera (0 = TL, 1 = TR, 2 = BR, 3 = BL), to simulate a partly
+    /// occluded landmark or a failed LED.
+    pub hidden_leds: Vec<u32>,
 }
 
 impl Default for SyntheticCameraConfig {
@@ -108,6 +111,7 @@ impl Default for SyntheticCameraConfig {
             motion_blur: false,
             exposure_ms: 8.0,
             distractors: Vec::new(),
+            hidden_leds: Vec::new(),
         }
     }
 }
@@ -217,6 +221,13 @@ impl CameraConfig {
             v.finite(&format!("{key}.y"), d.y);
             v.finite(&format!("{key}.z"), d.z);
             v.positive(&format!("{key}.relative_intensity"), d.relative_intensity);
+        }
+        for (i, &led) in s.hidden_leds.iter().enumerate() {
+            v.check(
+                led < 4,
+                &format!("camera.synthetic.hidden_leds[{i}]"),
+                || format!("must be an LED index 0-3 (TL, TR, BR, BL), got {led}"),
+            );
         }
     }
 }

@@ -183,7 +183,10 @@ mod tests {
     fn object_frame_maps_to_the_world_led_positions() {
         let (_, lm, goal) = setup();
         let r = lm.object_to_world();
-        assert!((r.matrix().determinant() - 1.0).abs() < 1e-12, "right-handed");
+        assert!(
+            (r.matrix().determinant() - 1.0).abs() < 1e-12,
+            "right-handed"
+        );
         for (obj, w) in lm.led_points_object().iter().zip(lm.led_points_w()) {
             let p = r * Vector3::new(obj[0], obj[1], obj[2]);
             assert!((p - w.coords).norm() < 1e-12);

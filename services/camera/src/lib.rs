@@ -1,1 +1,17 @@
-//! Under construction.
+//! keepsight camera library: the synthetic LED renderer, the V4L2 device and video-file frame
+//! sources (all through OpenCV) and the lossless recorder. The service binary only wires
+//! these to iceoryx2; everything here is testable without IPC.
+//!
+//! Every source writes Gray8 frames into a caller-provided `&mut [u8]` with a row stride
+//! (the wiring passes the loaned shared-memory slice), and returns the [`FrameHeader`] for it.
+//!
+//! [`FrameHeader`]: keepsight_msgs::FrameHeader
+
+pub mod error;
+pub mod image;
+pub mod noise;
+pub mod spot;
+pub mod synthetic;
+
+pub use error::CameraError;
+pub use synthetic::{FrameRequest, RenderedFrame, RobotMotion, SyntheticCamera, advance_unicycle};
