@@ -1,1 +1,26 @@
-//! Under construction.
+//! keepsight's switched controllers: the paper's ideal law (Sec. IV) and its five-mode
+//! image-feedback law (Sec. V), clockwise and counter-clockwise, with the sign corrections of
+//! `reference/vision-and-control.md` §1.4-§1.6 (each module says which).
+//!
+//! Pure library: [`Controller::update`] maps one [`Measurement`] to one [`ControlOutput`];
+//! the IPC service (`main.rs`, wired separately) and the supervisor's in-process loop both
+//! drive it. Conventions (DESIGN.md): phi = wrap(pi + theta - psi) positive to the left,
+//! e_theta = wrap(theta - theta*) > 0 moves clockwise, r_min = r*, r_max = factor * r*.
+
+mod controller;
+pub mod five_mode;
+pub mod ideal;
+mod law;
+mod measurement;
+mod output;
+mod params;
+pub mod sequence;
+
+pub use controller::Controller;
+pub use law::{Edge, Law};
+pub use measurement::{Measurement, bearing_of_u};
+pub use output::ControlOutput;
+pub use params::Params;
+
+#[cfg(test)]
+mod tests;

@@ -1,1 +1,17 @@
-//! Under construction.
+//! keepsight's supervisor library: the in-process closed loop ([`sim`]) with pluggable
+//! measurement sources ([`sensor`]), run metrics ([`metrics`]), trajectories
+//! ([`trajectory`]), sweeps ([`sweep`]) and their plots ([`plot`]), and the command line
+//! ([`cli`]) that `main.rs` dispatches to.
+
+pub mod cli;
+pub mod metrics;
+pub mod plot;
+pub mod sensor;
+pub mod sim;
+pub mod sweep;
+pub mod trajectory;
+
+pub use metrics::{ConvergenceThresholds, RunMetrics, evaluate, evaluate_run};
+pub use sensor::{GroundTruthSensor, Sensor, SensorUnavailable, sensor_for};
+pub use sim::{SimRun, simulate};
+pub use trajectory::{TrajectoryRow, write_trajectory_csv};

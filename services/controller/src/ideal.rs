@@ -1,0 +1,40 @@
+//! The ideal switched law of Sec. IV on the state (r, theta, psi), signs corrected
+//! (vision-and-control.md §1.4 items 1, 6-8 and §1.6).
+//!
+//! On a T-curve phi is held at +-phi~: omega = theta' + lambda_omega (phi - phi_target),
+//! which with phi' = theta' - omega (§1.2) gives phi' = -lambda_omega (phi - phi_target), and
+//! the speed is the constant v~. Backward on the left edge is f0 = f_s2
+//! (r' = v~ cos phi~ > 0, theta' = -v~ sin phi~ / r); forward on the right edge is f_s1
+//! (r' < 0, theta' < 0); the counter-clockwise laws mirror them.
+
+use crate::law::Edge;
+use crate::measurement::Measurement;
+use crate::params::Params;
+
+/// phi - phi_target for the landmark centre on `edge` (phi_target = +-phi~).
+pub fn edge_error_rad(m: &Measurement, edge: Edge, phi_edge_rad: f64) -> f64 {
+    m.phi_rad - edge.sign() * phi_edge_rad
+}
+
+/// f_s3 of eq. (13), corrected: r' = -lambda (r - r*), i.e. v = +lambda (r - r*) forward
+/// (the print has r' = +lambda (r - r*), which diverges).
+pub fn radial_speed_mps(p: &Params, e_r_m: f64) -> f64 {
+    p.lambda_v_per_s * e_r_m
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn edge_error_sign_follows_phi() {
+        let m = Measurement {
+            phi_rad: 0.1,
+            ..Measurement::default()
+        };
+        // Target +0.3 (left edge): the landmark is right of it, error negative, so
+        // omega < 0 (turn right) moves it left.
+        assert!((edge_error_rad(&m, Edge::Left, 0.3) + 0.2).abs() < 1e-12);
+        assert!((edge_error_rad(&m, Edge::Right, 0.3) - 0.4).abs() < 1e-12);
+    }
+}

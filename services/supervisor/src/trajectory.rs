@@ -1,0 +1,115 @@
+//! One recorded row per frame of a run, and `trajectory.csv` (DESIGN.md columns first, then
+//! extras).
+
+use keepsight_msgs::{ControlMode, Direction};
+use std::io::Write;
+
+/// DESIGN.md's trajectory columns, then this loop's extras.
+pub const TRAJECTORY_HEADER: [&str; 22] = [
+    "t_s",
+    "x",
+    "y",
+    "psi",
+    "r",
+    "theta",
+    "phi",
+    "mode",
+    "v",
+    "omega",
+    "direction",
+    "v_cmd",
+    "omega_cmd",
+    "e_r",
+    "e_theta",
+    "e_psi",
+    "measurement_valid",
+    "leds_in_view",
+    "leds_in_view_all_steps",
+    "u_left",
+    "u_right",
+    "path_length_m",
+];
+
+/// The state at one frame (capture instant) and the command computed from it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrajectoryRow {
+    /// Scenario time, seconds.
+    pub t_s: f64,
+    /// True x, metres.
+    pub x: f64,
+    /// True y, metres.
+    pub y: f64,
+    /// True heading, radians.
+    pub psi: f64,
+    /// True r, metres.
+    pub r: f64,
+    /// True theta, radians.
+    pub theta: f64,
+    /// True phi, radians.
+    pub phi: f64,
+    /// Controller mode after this frame.
+    pub mode: ControlMode,
+    /// Actual plant forward velocity, m/s.
+    pub v: f64,
+    /// Actual plant angular velocity, rad/s.
+    pub omega: f64,
+    /// Direction of travel.
+    pub direction: Direction,
+    /// Commanded v, m/s.
+    pub v_cmd: f64,
+    /// Commanded omega, rad/s.
+    pub omega_cmd: f64,
+    /// Controller's e_r, metres.
+    pub e_r: f64,
+    /// Controller's e_theta, radians.
+    pub e_theta: f64,
+    /// Controller's e_psi, radians.
+    pub e_psi: f64,
+    /// Whether the measurement was valid.
+    pub measurement_valid: bool,
+    /// Whether every LED's true projection is inside the image at this frame.
+    pub leds_in_view: bool,
+    /// Whether every LED stayed inside the image on every plant step since the last frame.
+    pub leds_in_view_all_steps: bool,
+    /// Measured u of the leftmost LED (NaN when invalid), pixels.
+    pub u_left: f64,
+    /// Measured u of the rightmost LED (NaN when invalid), pixels.
+    pub u_right: f64,
+    /// Distance travelled so far, metres.
+    pub path_length_m: f64,
+}
+
+/// Writes rows as `trajectory.csv`.
+pub fn write_trajectory_csv<W: Write>(out: W, rows: &[TrajectoryRow]) -> csv::Result<()> {
+    let mut w = csv::Writer::from_writer(out);
+    w.write_record(TRAJECTORY_HEADER)?;
+    for r in rows {
+        let f = |x: f64| x.to_string();
+        w.write_record([
+            f(r.t_s),
+            f(r.x),
+            f(r.y),
+            f(r.psi),
+            f(r.r),
+            f(r.theta),
+            f(r.phi),
+            r.mode.name().to_owned(),
+            f(r.v),
+            f(r.omega),
+            r.direction.name().to_owned(),
+            f(r.v_cmd),
+            f(r.omega_cmd),
+            f(r.e_r),
+            f(r.e_theta),
+            f(r.e_psi),
+            r.measurement_valid.to_string(),
+            r.leds_in_view.to_string(),
+            r.leds_in_view_all_steps.to_string(),
+            f(r.u_left),
+            f(r.u_right),
+            f(r.path_length_m),
+        ])?;
+    }
+    w.flush()?;
+    Ok(())
+}
