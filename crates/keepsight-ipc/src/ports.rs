@@ -351,6 +351,25 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Publisher<T> {
         Ok(delivered)
     }
 
+    /// Delivers `msg` without waking the listeners (they see it at their next wake-up); for
+    /// high-rate topics whose consumers only need batches, e.g. `plant/state` at 1 kHz.
+    pub fn send_quiet(&self, msg: T) -> Result<usize, IpcError> {
+        self.publisher
+            .loan_uninit()
+            .map_err(|e| IpcError::port(&self.topic, "loan", e))?
+            .write_payload(msg)
+            .send()
+            .map_err(|e| IpcError::port(&self.topic, "send", e))
+    }
+
+    /// Wakes the listeners without sending (after a batch of [`Publisher::send_quiet`]).
+    pub fn notify(&self) -> Result<(), IpcError> {
+        self.notifier
+            .notify()
+            .map(|_| ())
+            .map_err(|e| IpcError::port(&self.topic, "notify", e))
+    }
+
     /// The topic name.
     pub fn topic(&self) -> &str {
         &self.topic

@@ -85,10 +85,10 @@ fn run(ctx: &ServiceContext) -> Result<(), IpcError> {
         timeout.max(Duration::from_millis(500))
     };
     let mut error = None;
-    let mut step = |outputs: &mut Outputs,
-                    controller: &mut Controller,
-                    pose: &PoseEstimate,
-                    m: Measurement| {
+    let step = |outputs: &mut Outputs,
+                controller: &mut Controller,
+                pose: &PoseEstimate,
+                m: Measurement| {
         outputs.poses += 1;
         outputs.last_frame_seq = pose.frame_seq;
         let age = Duration::from_nanos(monotonic_ns().saturating_sub(pose.capture_time_ns));

@@ -1,0 +1,148 @@
+//! What every keepsight service process shares: the common command line, loading and
+//! validating the config (bad input: one line, exit code 2), logging through `tracing`
+//! (iceoryx2's own records included), joining the run namespace, and signalling readiness
+//! to the supervisor.
+//!
+//! A service's `main.rs` is wiring only:
+//!
+//! ```no_run
+//! # use clap::Parser;
+//! #[derive(Parser)]
+//! struct Cli { #[command(flatten)] service: keepsight_runtime::ServiceArgs }
+//! let cli = Cli::parse();
+//! let ctx = keepsight_runtime::start("plant", &cli.service);
+//! // open ports through ctx.participant, then:
+//! ctx.mark_ready();
+//! ```
+
+use keepsight_config::{Config, ConfigError};
+use keepsight_ipc::{Participant, RunNamespace};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Exit code for bad input (config, arguments), as DESIGN.md fixes it.
+pub const EXIT_BAD_INPUT: u8 = 2;
+/// Exit code for a run-time failure.
+pub const EXIT_FAILURE: u8 = 1;
+
+/// Command-line arguments every service takes.
+#[derive(Debug, Clone, clap::Args)]
+pub struct ServiceArgs {
+    /// Scenario config file (TOML).
+    pub config: PathBuf,
+    /// Override a config key, e.g. `--set controller.law="ideal"` (repeatable).
+    #[arg(long = "set", value_name = "KEY=TOML_VALUE")]
+    pub overrides: Vec<String>,
+    /// Run namespace to join (set by `keepsight run`).
+    #[arg(long, env = keepsight_ipc::RUN_ID_ENV)]
+    pub run_id: String,
+}
+
+/// A started service: its config, namespace and iceoryx2 node.
+pub struct ServiceContext {
+    /// The service's name (also its iceoryx2 node name).
+    pub name: String,
+    /// The validated config.
+    pub config: Config,
+    /// The run namespace.
+    pub ns: RunNamespace,
+    /// The service's node in the namespace.
+    pub participant: Participant,
+}
+
+/// Why a service could not start.
+#[derive(Debug, thiserror::Error)]
+pub enum StartError {
+    /// The config is invalid (exit code 2).
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// Joining the run namespace failed (exit code 1).
+    #[error(transparent)]
+    Ipc(#[from] keepsight_ipc::IpcError),
+}
+
+impl StartError {
+    /// The process exit code for this error.
+    pub fn exit_code(&self) -> ExitCode {
+        match self {
+            StartError::Config(_) => ExitCode::from(EXIT_BAD_INPUT),
+            StartError::Ipc(_) => ExitCode::from(EXIT_FAILURE),
+        }
+    }
+}
+
+/// Installs the `tracing` subscriber (filter from `RUST_LOG`, default `info`, on stderr) and
+/// routes iceoryx2's log records into it.
+pub fn init_logging() {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info,iceoryx2_bb_loggers=warn"));
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_target(false)
+        .try_init();
+    keepsight_ipc::init_iceoryx2_logging();
+}
+
+/// Loads the config and joins the namespace as node `name`.
+pub fn try_start(name: &str, args: &ServiceArgs) -> Result<ServiceContext, StartError> {
+    let config = keepsight_config::load(&args.config, &args.overrides)?;
+    let ns = RunNamespace::new(&args.run_id)?;
+    let participant = Participant::join(&ns, name)?;
+    Ok(ServiceContext {
+        name: name.to_owned(),
+        config,
+        ns,
+        participant,
+    })
+}
+
+/// Like [`try_start`], but on failure prints one line naming the problem and exits
+/// (code 2 for bad input, 1 otherwise). Also initializes logging.
+pub fn start(name: &str, args: &ServiceArgs) -> ServiceContext {
+    init_logging();
+    match try_start(name, args) {
+        Ok(ctx) => ctx,
+        Err(e) => {
+            eprintln!("keepsight-{name}: {e}");
+            let code = match e {
+                StartError::Config(_) => EXIT_BAD_INPUT,
+                StartError::Ipc(_) => EXIT_FAILURE,
+            };
+            std::process::exit(code.into());
+        }
+    }
+}
+
+/// Directory in the namespace root where services drop their ready markers.
+pub fn ready_dir(ns: &RunNamespace) -> PathBuf {
+    ns.root().join("ready")
+}
+
+/// Path of `service`'s ready marker in `ns`.
+pub fn ready_file(ns: &RunNamespace, service: &str) -> PathBuf {
+    ready_dir(ns).join(service)
+}
+
+impl ServiceContext {
+    /// Tells the supervisor that every port is open and the service is processing: writes
+    /// the ready marker (containing the pid) atomically.
+    pub fn mark_ready(&self) {
+        let dir = ready_dir(&self.ns);
+        let file = ready_file(&self.ns, &self.name);
+        let tmp = dir.join(format!(".{}.{}", self.name, std::process::id()));
+        let ok = std::fs::create_dir_all(&dir)
+            .and_then(|_| std::fs::write(&tmp, std::process::id().to_string()))
+            .and_then(|_| std::fs::rename(&tmp, &file));
+        if let Err(e) = ok {
+            tracing::warn!(service = %self.name, error = %e, "cannot write ready marker");
+        }
+        tracing::info!(service = %self.name, run_id = self.ns.run_id(), "ready");
+    }
+}
+
+/// Prints a fatal run-time error as one line and returns exit code 1.
+pub fn fail(service: &str, error: &dyn std::fmt::Display) -> ExitCode {
+    eprintln!("keepsight-{service}: {error}");
+    ExitCode::from(EXIT_FAILURE)
+}

@@ -1,0 +1,187 @@
+//! `keepsight-plant-sim`: the simulated unicycle as a service. Subscribes `control/command`,
+//! publishes `plant/state`.
+//!
+//! - `realtime`: steps at `plant.step_ms` on the wall clock (CLOCK_MONOTONIC); every step's
+//!   state is published, listeners are woken every 10 ms.
+//! - `lockstep`: publishes state k, waits for the command computed from frame k (its
+//!   `source_frame_seq`), then advances one camera period and publishes state k + 1. If no
+//!   command arrives within `plant.lockstep_wait_ms` of wall time (a service died), it
+//!   advances without one, so the watchdog still stops the robot in scenario time.
+
+use clap::Parser;
+use keepsight_config::Timing;
+use keepsight_ipc::{
+    IpcError, LoopExit, Publisher, Subscriber, WaitInput, Wake, monotonic_ns, run_wait_loop,
+};
+use keepsight_msgs::{PlantState, VelocityCommand, topics};
+use keepsight_plant_sim::Plant;
+use keepsight_runtime::{ServiceArgs, ServiceContext, fail};
+use std::ops::ControlFlow;
+use std::process::ExitCode;
+use std::time::Duration;
+
+#[derive(Parser)]
+#[command(
+    name = "keepsight-plant-sim",
+    version,
+    about = "Simulated unicycle plant (stand-in for the motor driver)"
+)]
+struct Cli {
+    #[command(flatten)]
+    service: ServiceArgs,
+}
+
+/// Wall time the lockstep plant waits for a frame's command before advancing without it.
+const LOCKSTEP_WAIT: Duration = Duration::from_millis(250);
+/// Wake the realtime plant's listeners once per this many steps.
+const NOTIFY_EVERY_STEPS: u64 = 10;
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let ctx = keepsight_runtime::start("plant", &cli.service);
+    match run(&ctx) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => fail("plant-sim", &e),
+    }
+}
+
+fn run(ctx: &ServiceContext) -> Result<(), IpcError> {
+    let cfg = &ctx.config;
+    let states = ctx
+        .participant
+        .publisher::<PlantState>(topics::PLANT_STATE)?;
+    let commands = ctx
+        .participant
+        .subscriber::<VelocityCommand>(topics::CONTROL_COMMAND)?;
+    let plant = Plant::new(&cfg.plant, cfg.scenario.start.to_pose(), cfg.scenario.seed);
+    ctx.mark_ready();
+    let exit = match cfg.scenario.timing {
+        Timing::Lockstep => lockstep(plant, &states, &commands, cfg.camera.period_ns())?,
+        Timing::Realtime => realtime(plant, &states, &commands)?,
+    };
+    tracing::info!(?exit, "plant stopped");
+    Ok(())
+}
+
+/// Publishes the plant's state with frame/state sequence `seq`, times shifted by `t0_ns`.
+fn publish(
+    states: &Publisher<PlantState>,
+    plant: &Plant,
+    seq: u64,
+    t0_ns: u64,
+    wake: bool,
+) -> Result<(), IpcError> {
+    let mut s = plant.state();
+    s.seq = seq;
+    s.time_ns += t0_ns;
+    if s.applied_command_seq != u64::MAX {
+        s.applied_time_ns += t0_ns;
+    }
+    if wake {
+        states.send(s)
+    } else {
+        states.send_quiet(s)
+    }
+    .map(|_| ())
+}
+
+fn lockstep(
+    mut plant: Plant,
+    states: &Publisher<PlantState>,
+    commands: &Subscriber<VelocityCommand>,
+    period_ns: u64,
+) -> Result<LoopExit, IpcError> {
+    let mut k = 0u64;
+    publish(states, &plant, k, 0, true)?;
+    let mut error = None;
+    let advance = |plant: &mut Plant, k: &mut u64, cmd: Option<VelocityCommand>| {
+        match cmd {
+            Some(c) => plant.apply_velocity_command(&c, plant.time_ns()),
+            None => tracing::warn!(
+                frame = *k,
+                "no command for frame within {LOCKSTEP_WAIT:?}; advancing without"
+            ),
+        }
+        *k += 1;
+        plant.advance_to(*k * period_ns);
+        publish(states, plant, *k, 0, true)
+    };
+    let exit = run_wait_loop(
+        &[WaitInput::with_deadline(commands, LOCKSTEP_WAIT)],
+        None,
+        |wake| {
+            let result = match wake {
+                Wake::Data(_) => {
+                    let mut matching = None;
+                    let drained = commands.drain(|c| {
+                        if c.source_frame_seq == k {
+                            matching = Some(*c);
+                        }
+                    });
+                    match (drained, matching) {
+                        (Err(e), _) => Err(e),
+                        (Ok(_), Some(c)) => advance(&mut plant, &mut k, Some(c)),
+                        (Ok(_), None) => Ok(()),
+                    }
+                }
+                Wake::Deadline(_) => advance(&mut plant, &mut k, None),
+                Wake::PublisherDied(_) | Wake::Tick => Ok(()),
+            };
+            match result {
+                Ok(()) => ControlFlow::Continue(()),
+                Err(e) => {
+                    error = Some(e);
+                    ControlFlow::Break(())
+                }
+            }
+        },
+    )?;
+    error.map_or(Ok(exit), Err)
+}
+
+fn realtime(
+    mut plant: Plant,
+    states: &Publisher<PlantState>,
+    commands: &Subscriber<VelocityCommand>,
+) -> Result<LoopExit, IpcError> {
+    let step = Duration::from_nanos(plant.step_ns());
+    let t0 = monotonic_ns();
+    publish(states, &plant, 0, t0, true)?;
+    let mut error = None;
+    let exit = run_wait_loop(&[WaitInput::new(commands)], Some(step), |wake| {
+        let now = monotonic_ns().saturating_sub(t0);
+        let result = match wake {
+            Wake::Data(_) => {
+                plant.advance_to(now);
+                commands
+                    .drain(|c| plant.apply_velocity_command(c, now))
+                    .map(|_| ())
+            }
+            Wake::Tick => {
+                let before = plant.time_ns() / plant.step_ns();
+                plant.advance_to(now);
+                let steps = plant.time_ns() / plant.step_ns();
+                if steps > before {
+                    publish(
+                        states,
+                        &plant,
+                        steps,
+                        t0,
+                        steps / NOTIFY_EVERY_STEPS != before / NOTIFY_EVERY_STEPS,
+                    )
+                } else {
+                    Ok(())
+                }
+            }
+            Wake::Deadline(_) | Wake::PublisherDied(_) => Ok(()),
+        };
+        match result {
+            Ok(()) => ControlFlow::Continue(()),
+            Err(e) => {
+                error = Some(e);
+                ControlFlow::Break(())
+            }
+        }
+    })?;
+    error.map_or(Ok(exit), Err)
+}
