@@ -13,7 +13,9 @@
 use clap::Parser;
 use keepsight_camera::{FrameRequest, RobotMotion, SyntheticCamera};
 use keepsight_config::{CameraBackend, Timing};
-use keepsight_ipc::{FramePublisher, IpcError, Subscriber, Wake, WaitInput, monotonic_ns, run_wait_loop};
+use keepsight_ipc::{
+    FramePublisher, IpcError, Subscriber, WaitInput, Wake, monotonic_ns, run_wait_loop,
+};
 use keepsight_msgs::{PlantState, topics};
 use keepsight_runtime::{ServiceArgs, ServiceContext, fail};
 use std::ops::ControlFlow;
@@ -21,7 +23,11 @@ use std::process::ExitCode;
 use std::time::Duration;
 
 #[derive(Parser)]
-#[command(name = "keepsight-camera", version, about = "Camera service: synthetic, V4L2 device or video file")]
+#[command(
+    name = "keepsight-camera",
+    version,
+    about = "Camera service: synthetic, V4L2 device or video file"
+)]
 struct Cli {
     #[command(flatten)]
     service: ServiceArgs,
@@ -67,7 +73,9 @@ fn main() -> ExitCode {
 fn run(ctx: &ServiceContext) -> Result<(), ServiceError> {
     let cfg = &ctx.config;
     let frame_bytes = cfg.camera.width_px as usize * cfg.camera.height_px as usize;
-    let frames = ctx.participant.frame_publisher(topics::CAMERA_FRAME, frame_bytes)?;
+    let frames = ctx
+        .participant
+        .frame_publisher(topics::CAMERA_FRAME, frame_bytes)?;
     match cfg.camera.backend {
         CameraBackend::Synthetic => synthetic(ctx, &frames),
         CameraBackend::Device => keepsight_camera_wiring::device(ctx, &frames),
@@ -128,7 +136,14 @@ fn synthetic(ctx: &ServiceContext, frames: &FramePublisher) -> Result<(), Servic
                 let mut r = Ok(());
                 let drained = states.drain(|s| {
                     if r.is_ok() {
-                        r = render_and_publish(&mut camera, frames, s, s.seq, s.time_ns, background);
+                        r = render_and_publish(
+                            &mut camera,
+                            frames,
+                            s,
+                            s.seq,
+                            s.time_ns,
+                            background,
+                        );
                     }
                 });
                 on_result(drained.map_err(ServiceError::from).and(r))
@@ -138,12 +153,22 @@ fn synthetic(ctx: &ServiceContext, frames: &FramePublisher) -> Result<(), Servic
             let period = Duration::from_nanos(cfg.camera.period_ns());
             let mut latest: Option<PlantState> = None;
             run_wait_loop(&[], Some(period), |_| {
-                let r = states.drain(|s| latest = Some(*s)).map_err(ServiceError::from).and_then(|_| {
-                    let Some(state) = latest else { return Ok(()) };
-                    let r = render_and_publish(&mut camera, frames, &state, seq, monotonic_ns(), background);
-                    seq += 1;
-                    r
-                });
+                let r = states
+                    .drain(|s| latest = Some(*s))
+                    .map_err(ServiceError::from)
+                    .and_then(|_| {
+                        let Some(state) = latest else { return Ok(()) };
+                        let r = render_and_publish(
+                            &mut camera,
+                            frames,
+                            &state,
+                            seq,
+                            monotonic_ns(),
+                            background,
+                        );
+                        seq += 1;
+                        r
+                    });
                 on_result(r)
             })?;
         }
