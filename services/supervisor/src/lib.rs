@@ -1,9 +1,8 @@
 //! keepsight's supervisor library: the in-process closed loop ([`sim`]) with pluggable
 //! measurement sources ([`sensor`]), run metrics ([`metrics`]), trajectories
-//! ([`trajectory`]), sweeps ([`sweep`]) and their plots ([`plot`]), and the command line
-//! ([`cli`]) that `main.rs` dispatches to.
+//! ([`trajectory`]), sweeps ([`sweep`]) and their plots ([`plot`]). The command line lives
+//! in the binary (`main.rs` and `cli/`, one module per subcommand).
 
-pub mod cli;
 pub mod metrics;
 pub mod plot;
 pub mod sensor;

@@ -1,1 +1,57 @@
-//! Command line.
+//! Command-line interface (clap derive). One module per subcommand.
+
+mod check;
+mod sweep;
+
+use clap::{Parser, Subcommand};
+use keepsight_config::ConfigError;
+use std::process::ExitCode;
+
+/// keepsight: drive a unicycle robot to a goal pose with one camera, keeping a landmark
+/// in view (Gans & Hutchinson).
+#[derive(Debug, Parser)]
+#[command(name = "keepsight", version, about)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Validate a config and print the resolved values.
+    Check(check::CheckArgs),
+    /// Run many start poses in one process (no IPC) and write sweep.csv and sweep.svg.
+    Sweep(sweep::SweepArgs),
+}
+
+/// How a subcommand failed: bad input (exit 2, one line `FILE: KEY: REASON`) or a failure
+/// while running (exit 1).
+#[derive(Debug)]
+pub enum CliError {
+    /// Bad config, arguments or input file; the line to print.
+    BadInput(String),
+    /// Anything else.
+    Failed(anyhow::Error),
+}
+
+impl From<ConfigError> for CliError {
+    fn from(e: ConfigError) -> Self {
+        CliError::BadInput(e.to_string())
+    }
+}
+
+impl From<anyhow::Error> for CliError {
+    fn from(e: anyhow::Error) -> Self {
+        CliError::Failed(e)
+    }
+}
+
+/// Runs the chosen subcommand.
+pub fn dispatch(cli: Cli) -> Result<ExitCode, CliError> {
+    match cli.command {
+        Command::Check(args) => check::run(&args),
+        Command::Sweep(args) => sweep::run(&args),
+    }
+}

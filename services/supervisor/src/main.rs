@@ -1,0 +1,22 @@
+//! `keepsight`: the user's entry point. Each subcommand lives in its own module under
+//! `cli/`; adding one is a new module plus a variant of [`cli::Command`].
+
+mod cli;
+
+use clap::Parser;
+use std::process::ExitCode;
+
+fn main() -> ExitCode {
+    let args = cli::Cli::parse();
+    match cli::dispatch(args) {
+        Ok(code) => code,
+        Err(cli::CliError::BadInput(line)) => {
+            eprintln!("{line}");
+            ExitCode::from(2)
+        }
+        Err(cli::CliError::Failed(e)) => {
+            eprintln!("keepsight: {e:#}");
+            ExitCode::from(1)
+        }
+    }
+}
