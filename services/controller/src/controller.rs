@@ -213,7 +213,11 @@ impl Controller {
             _ => {}
         }
         self.invalid_in_row = self.invalid_in_row.saturating_add(1);
-        self.fault = ControllerFault::PoseInvalid;
+        self.fault = if self.search_exhausted {
+            ControllerFault::Unreachable
+        } else {
+            ControllerFault::PoseInvalid
+        };
         if self.invalid_in_row < self.p.invalid_poses_before_search || self.search_exhausted {
             self.enter_hold();
             return (0.0, 0.0);
