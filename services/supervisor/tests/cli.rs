@@ -1,0 +1,182 @@
+//! The `keepsight` binary: `check` and `sweep`, exit codes and the one-line error format.
+
+mod common;
+
+use common::config_path;
+use std::process::{Command, Output};
+
+fn keepsight(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_keepsight"))
+        .args(args)
+        .output()
+        .expect("binary runs")
+}
+
+fn stderr_line(out: &Output) -> String {
+    let text = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_eq!(text.lines().count(), 1, "one line on stderr: {text:?}");
+    text.trim_end().to_owned()
+}
+
+#[test]
+fn check_prints_resolved_and_derived_values() {
+    let paper = config_path("paper.toml");
+    let out = keepsight(&["check", paper.to_str().unwrap()]);
+    assert!(out.status.success(), "{out:?}");
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("law = \"five-mode\""));
+    assert!(text.contains("estimator = \"vision\""));
+    assert!(text.contains("# r_max_m = 2.4000"));
+    assert!(text.contains("phi_edge_deg_at_r_min"));
+}
+
+#[test]
+fn invalid_parameters_give_file_key_reason_and_exit_2() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("bad.toml");
+    std::fs::write(&bad, "[controller]\nlambda_v_per_s = -1.0\n").unwrap();
+    let out = keepsight(&["check", bad.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    let line = stderr_line(&out);
+    assert!(
+        line.starts_with(&format!("{}: controller.lambda_v_per_s: ", bad.display())),
+        "{line}"
+    );
+    assert!(line.contains("> 0"), "{line}");
+
+    let paper = config_path("paper.toml");
+    let paper = paper.to_str().unwrap();
+    for (set, key, reason) in [
+        ("camera.hfov_deg=180", "camera.hfov_deg", "(1, 180)"),
+        (
+            "scenario.goal={x=0.0,y=0.0,psi_deg=0}",
+            "scenario.goal",
+            "from the landmark",
+        ),
+        (
+            "scenario.goal={x=-0.3,y=0.0,psi_deg=0}",
+            "scenario.goal",
+            "cannot be seen",
+        ),
+        (
+            "controller.epsilon_v_mps=0.0",
+            "controller.epsilon_v_mps",
+            "> 0",
+        ),
+    ] {
+        let out = keepsight(&["check", paper, "--set", set]);
+        assert_eq!(out.status.code(), Some(2), "{set}");
+        let line = stderr_line(&out);
+        assert!(line.contains(&format!(": {key}: ")), "{set}: {line}");
+        assert!(line.contains(reason), "{set}: {line}");
+    }
+}
+
+#[test]
+fn sweep_writes_csv_svg_and_summary() {
+    let dir = tempfile::tempdir().unwrap();
+    let starts = dir.path().join("starts.csv");
+    std::fs::write(
+        &starts,
+        "x,y,psi_deg\n-1.375,-2.382,60\n-1.8,0.4,-12.5\n-0.9,-0.3,18.4\n",
+    )
+    .unwrap();
+    let out_dir = dir.path().join("out");
+    let paper = config_path("paper.toml");
+    let out = keepsight(&[
+        "sweep",
+        paper.to_str().unwrap(),
+        "--starts",
+        starts.to_str().unwrap(),
+        "--out",
+        out_dir.to_str().unwrap(),
+        "--set",
+        "controller.estimator=\"ground-truth\"",
+    ]);
+    assert!(out.status.success(), "{out:?}");
+    let csv = std::fs::read_to_string(out_dir.join("sweep.csv")).unwrap();
+    let mut lines = csv.lines();
+    assert_eq!(
+        lines.next().unwrap(),
+        "x,y,psi_deg,converged,final_position_error_m,final_heading_error_deg,max_abs_phi_deg,fov_violation_frames,path_length_m,sim_time_s"
+    );
+    let rows: Vec<&str> = lines.collect();
+    assert_eq!(rows.len(), 3);
+    for row in &rows {
+        let cols: Vec<&str> = row.split(',').collect();
+        assert_eq!(cols.len(), 10);
+        assert_eq!(cols[3], "true", "{row}");
+        assert_eq!(cols[7], "0", "{row}");
+    }
+    assert!(rows[0].starts_with("-1.375,-2.382,60,"));
+    let svg = std::fs::read_to_string(out_dir.join("sweep.svg")).unwrap();
+    assert!(svg.contains("<svg") && svg.contains("3 of 3 converged"));
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out_dir.join("sweep_summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(summary["runs"], 3);
+    assert_eq!(summary["converged_fraction"], 1.0);
+}
+
+#[test]
+fn sweep_grid_covers_n_by_n_starts() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = keepsight(&[
+        "sweep",
+        config_path("paper.toml").to_str().unwrap(),
+        "--grid",
+        "3",
+        "--out",
+        dir.path().to_str().unwrap(),
+        "--set",
+        "controller.estimator=\"ground-truth\"",
+        "--set",
+        "controller.law=\"ideal\"",
+    ]);
+    assert!(out.status.success(), "{out:?}");
+    let csv = std::fs::read_to_string(dir.path().join("sweep.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 9);
+}
+
+#[test]
+fn sweep_rejects_bad_input_with_exit_2() {
+    let dir = tempfile::tempdir().unwrap();
+    let paper = config_path("paper.toml");
+    let paper = paper.to_str().unwrap();
+    // paper.toml defaults to the vision estimator, which the in-process loop cannot run yet.
+    let out = keepsight(&[
+        "sweep",
+        paper,
+        "--grid",
+        "2",
+        "--out",
+        dir.path().to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(stderr_line(&out).contains("controller.estimator"));
+
+    let starts = dir.path().join("bad.csv");
+    std::fs::write(&starts, "x,y\n1,2\n").unwrap();
+    let out = keepsight(&["sweep", paper, "--starts", starts.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(stderr_line(&out).starts_with(&format!("{}: (header): ", starts.display())));
+
+    std::fs::write(&starts, "x,y,psi_deg\n1.5,0.0,180\n").unwrap();
+    let out = keepsight(&[
+        "sweep",
+        paper,
+        "--starts",
+        starts.to_str().unwrap(),
+        "--set",
+        "controller.estimator=\"ground-truth\"",
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    let line = stderr_line(&out);
+    assert!(
+        line.contains("scenario.start") && line.contains("behind"),
+        "{line}"
+    );
+
+    let out = keepsight(&["sweep", paper]);
+    assert_eq!(out.status.code(), Some(2), "--grid or --starts is required");
+}
