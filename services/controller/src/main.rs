@@ -154,7 +154,7 @@ fn run(ctx: &ServiceContext) -> Result<(), IpcError> {
                 let source = PoseEstimate {
                     frame_seq: s.seq,
                     capture_time_ns: s.time_ns,
-                    publish_time_ns: s.time_ns,
+                    publish_time_ns: monotonic_ns(),
                     valid: true,
                     pose: s.pose,
                     truth: s.pose,

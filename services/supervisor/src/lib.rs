@@ -5,6 +5,7 @@
 
 pub mod metrics;
 pub mod plot;
+pub mod run;
 pub mod sensor;
 pub mod sim;
 pub mod sweep;

@@ -29,12 +29,10 @@ pub fn sweep_map(path: &Path, config: &Config, rows: &[SweepRow]) -> Result<(), 
         path: path.display().to_string(),
         reason: e.to_string(),
     };
-    let r_min = config.r_star_m();
-    let r_max = config.r_max_m();
     let reach = rows
         .iter()
         .map(|r| r.start.x.hypot(r.start.y))
-        .fold(r_max, f64::max)
+        .fold(config.r_max_m(), f64::max)
         * 1.08;
     let root = SVGBackend::new(path, (900, 900)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(&e))?;
@@ -55,63 +53,7 @@ pub fn sweep_map(path: &Path, config: &Config, rows: &[SweepRow]) -> Result<(), 
         .y_label_area_size(50)
         .build_cartesian_2d(-reach..reach, -reach..reach)
         .map_err(|e| err(&e))?;
-    chart
-        .configure_mesh()
-        .x_desc("x [m]")
-        .y_desc("y [m]")
-        .light_line_style(WHITE.mix(0.0))
-        .draw()
-        .map_err(|e| err(&e))?;
-    let circle = |radius: f64| {
-        (0..=360).map(move |d| {
-            let a = (d as f64).to_radians();
-            (radius * a.cos(), radius * a.sin())
-        })
-    };
-    for (radius, label) in [(r_min, "r_min = r*"), (r_max, "r_max")] {
-        chart
-            .draw_series(LineSeries::new(
-                circle(radius),
-                BLUE.mix(0.6).stroke_width(2),
-            ))
-            .map_err(|e| err(&e))?
-            .label(format!("{label} = {radius:.2} m"))
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE));
-    }
-    let goal = config.scenario.goal.to_pose();
-    let theta_star = Polar::of(&goal).theta_rad;
-    let ray = |angle: f64| vec![(0.0, 0.0), (reach * angle.cos(), reach * angle.sin())];
-    chart
-        .draw_series(LineSeries::new(
-            ray(theta_star),
-            BLACK.mix(0.5).stroke_width(1),
-        ))
-        .map_err(|e| err(&e))?
-        .label("S3: theta = theta*")
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.mix(0.5)));
-    let cone = config.landmark.led_cone_half_angle_deg.to_radians();
-    for side in [-1.0, 1.0] {
-        chart
-            .draw_series(LineSeries::new(
-                ray(theta_star + side * cone),
-                RGBColor(0x88, 0x88, 0x88).stroke_width(1),
-            ))
-            .map_err(|e| err(&e))?;
-    }
-    let lm = config.landmark();
-    let half = config.landmark.side_m / 2.0;
-    let right = lm.right_w();
-    chart
-        .draw_series(LineSeries::new(
-            vec![
-                (-right.x * half, -right.y * half),
-                (right.x * half, right.y * half),
-            ],
-            BLACK.stroke_width(5),
-        ))
-        .map_err(|e| err(&e))?
-        .label("landmark (LED square)")
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(4)));
+    draw_scene(&mut chart, config, reach).map_err(|e| err(&e))?;
     let tick = reach * 0.025;
     for (color, label, pick) in [
         (CONVERGED, "converged", 0u8),
@@ -151,6 +93,91 @@ pub fn sweep_map(path: &Path, config: &Config, rows: &[SweepRow]) -> Result<(), 
             .legend(move |(x, y)| Circle::new((x + 10, y), 4, color.filled()));
     }
     chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK.mix(0.3))
+        .position(SeriesLabelPosition::UpperRight)
+        .draw()
+        .map_err(|e| err(&e))?;
+    root.present().map_err(|e| err(&e))?;
+    Ok(())
+}
+
+/// A chart over the world plane, metres.
+pub type WorldChart<'a, 'b> = ChartContext<
+    'a,
+    SVGBackend<'b>,
+    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+>;
+
+/// Draws what every map shares: the mesh, the annulus r_min..r_max (switching surfaces S2
+/// and S1), the line theta = theta* (S3), the LED cone limits, the landmark and the goal.
+pub fn draw_scene(
+    chart: &mut WorldChart<'_, '_>,
+    config: &Config,
+    reach: f64,
+) -> Result<(), String> {
+    let err = |e: &dyn std::fmt::Display| e.to_string();
+    let r_min = config.r_star_m();
+    let r_max = config.r_max_m();
+    let goal = config.scenario.goal.to_pose();
+    chart
+        .configure_mesh()
+        .x_desc("x [m]")
+        .y_desc("y [m]")
+        .light_line_style(WHITE.mix(0.0))
+        .draw()
+        .map_err(|e| err(&e))?;
+    let circle = |radius: f64| {
+        (0..=360).map(move |d| {
+            let a = (d as f64).to_radians();
+            (radius * a.cos(), radius * a.sin())
+        })
+    };
+    for (radius, label) in [(r_min, "r_min = r*"), (r_max, "r_max")] {
+        chart
+            .draw_series(LineSeries::new(
+                circle(radius),
+                BLUE.mix(0.6).stroke_width(2),
+            ))
+            .map_err(|e| err(&e))?
+            .label(format!("{label} = {radius:.2} m"))
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE));
+    }
+    let theta_star = Polar::of(&goal).theta_rad;
+    let ray = |angle: f64| vec![(0.0, 0.0), (reach * angle.cos(), reach * angle.sin())];
+    chart
+        .draw_series(LineSeries::new(
+            ray(theta_star),
+            BLACK.mix(0.5).stroke_width(1),
+        ))
+        .map_err(|e| err(&e))?
+        .label("S3: theta = theta*")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.mix(0.5)));
+    let cone = config.landmark.led_cone_half_angle_deg.to_radians();
+    for side in [-1.0, 1.0] {
+        chart
+            .draw_series(LineSeries::new(
+                ray(theta_star + side * cone),
+                RGBColor(0x88, 0x88, 0x88).stroke_width(1),
+            ))
+            .map_err(|e| err(&e))?;
+    }
+    let lm = config.landmark();
+    let half = config.landmark.side_m / 2.0;
+    let right = lm.right_w();
+    chart
+        .draw_series(LineSeries::new(
+            vec![
+                (-right.x * half, -right.y * half),
+                (right.x * half, right.y * half),
+            ],
+            BLACK.stroke_width(5),
+        ))
+        .map_err(|e| err(&e))?
+        .label("landmark (LED square)")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(4)));
+    chart
         .draw_series(std::iter::once(TriangleMarker::new(
             (goal.x_m, goal.y_m),
             9,
@@ -159,13 +186,5 @@ pub fn sweep_map(path: &Path, config: &Config, rows: &[SweepRow]) -> Result<(), 
         .map_err(|e| err(&e))?
         .label("goal")
         .legend(|(x, y)| TriangleMarker::new((x + 10, y), 6, MAGENTA.filled()));
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK.mix(0.3))
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()
-        .map_err(|e| err(&e))?;
-    root.present().map_err(|e| err(&e))?;
     Ok(())
 }

@@ -1,6 +1,7 @@
 //! Command-line interface (clap derive). One module per subcommand.
 
 mod check;
+mod run;
 mod sweep;
 
 use clap::{Parser, Subcommand};
@@ -22,6 +23,8 @@ pub struct Cli {
 pub enum Command {
     /// Validate a config and print the resolved values.
     Check(check::CheckArgs),
+    /// Run the scenario through all five processes and write the run directory.
+    Run(run::RunArgs),
     /// Run many start poses in one process (no IPC) and write sweep.csv and sweep.svg.
     Sweep(sweep::SweepArgs),
 }
@@ -52,6 +55,7 @@ impl From<anyhow::Error> for CliError {
 pub fn dispatch(cli: Cli) -> Result<ExitCode, CliError> {
     match cli.command {
         Command::Check(args) => check::run(&args),
+        Command::Run(args) => run::run(&args),
         Command::Sweep(args) => sweep::run(&args),
     }
 }

@@ -1,0 +1,119 @@
+//! Per-hop and end-to-end latency from the stamps every message carries, in HDR histograms
+//! (no outlier is dropped).
+
+use hdrhistogram::Histogram;
+use serde::Serialize;
+
+/// Largest latency recorded, nanoseconds (60 s); larger values are clamped, not dropped.
+const MAX_NS: u64 = 60_000_000_000;
+
+/// One latency distribution.
+#[derive(Debug, Clone)]
+pub struct LatencyHistogram {
+    hist: Histogram<u64>,
+}
+
+impl Default for LatencyHistogram {
+    fn default() -> Self {
+        LatencyHistogram {
+            hist: Histogram::new_with_bounds(1, MAX_NS, 3).expect("valid histogram bounds"),
+        }
+    }
+}
+
+/// Percentiles of one distribution, milliseconds.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct LatencySummary {
+    /// Samples recorded.
+    pub count: u64,
+    /// Median, ms.
+    pub p50_ms: f64,
+    /// 99th percentile, ms.
+    pub p99_ms: f64,
+    /// 99.9th percentile, ms.
+    pub p99_9_ms: f64,
+    /// Largest sample, ms.
+    pub max_ms: f64,
+}
+
+impl LatencyHistogram {
+    /// Records `to_ns - from_ns` (a negative difference, impossible on one clock, counts as 0).
+    pub fn record_between(&mut self, from_ns: u64, to_ns: u64) {
+        let d = to_ns.saturating_sub(from_ns).clamp(1, MAX_NS);
+        self.hist.record(d).expect("value within bounds");
+    }
+
+    /// The percentiles, or `None` when nothing was recorded.
+    pub fn summary(&self) -> Option<LatencySummary> {
+        if self.hist.is_empty() {
+            return None;
+        }
+        let ms = |ns: u64| ns as f64 * 1e-6;
+        Some(LatencySummary {
+            count: self.hist.len(),
+            p50_ms: ms(self.hist.value_at_quantile(0.5)),
+            p99_ms: ms(self.hist.value_at_quantile(0.99)),
+            p99_9_ms: ms(self.hist.value_at_quantile(0.999)),
+            max_ms: ms(self.hist.max()),
+        })
+    }
+}
+
+/// The pipeline's hops. Capture-based hops need the capture stamp on the wall clock, so
+/// they are recorded in realtime runs only; `pose_to_command` uses publish stamps
+/// (CLOCK_MONOTONIC in both timing modes).
+#[derive(Debug, Clone, Default)]
+pub struct PipelineLatency {
+    /// Frame capture → pose published (camera, transport, detection, pose).
+    pub capture_to_pose: LatencyHistogram,
+    /// Pose published → command published (transport, controller).
+    pub pose_to_command: LatencyHistogram,
+    /// Frame capture → command published (end to end).
+    pub capture_to_command: LatencyHistogram,
+    /// Command published → first applied by the plant.
+    pub command_to_applied: LatencyHistogram,
+}
+
+/// [`PipelineLatency`] as written to `summary.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct PipelineLatencySummary {
+    /// Frame capture → pose published.
+    pub capture_to_pose: Option<LatencySummary>,
+    /// Pose published → command published.
+    pub pose_to_command: Option<LatencySummary>,
+    /// Frame capture → command published.
+    pub capture_to_command: Option<LatencySummary>,
+    /// Command published → applied by the plant.
+    pub command_to_applied: Option<LatencySummary>,
+}
+
+impl PipelineLatency {
+    /// Percentiles of every hop.
+    pub fn summary(&self) -> PipelineLatencySummary {
+        PipelineLatencySummary {
+            capture_to_pose: self.capture_to_pose.summary(),
+            pose_to_command: self.pose_to_command.summary(),
+            capture_to_command: self.capture_to_command.summary(),
+            command_to_applied: self.command_to_applied.summary(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn percentiles_keep_the_outlier() {
+        let mut h = LatencyHistogram::default();
+        for _ in 0..999 {
+            h.record_between(0, 1_000_000);
+        }
+        h.record_between(0, 50_000_000);
+        let s = h.summary().unwrap();
+        assert_eq!(s.count, 1000);
+        assert!((s.p50_ms - 1.0).abs() < 0.01);
+        assert!((s.max_ms - 50.0).abs() < 0.1, "{s:?}");
+        assert!(LatencyHistogram::default().summary().is_none());
+    }
+}

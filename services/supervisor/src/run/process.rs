@@ -1,0 +1,95 @@
+//! Child processes of a run: each in its own process group (so a terminal's Ctrl-C reaches
+//! only the supervisor, which then stops them in order) and with PR_SET_PDEATHSIG = SIGKILL,
+//! so no child outlives the supervisor, even when the supervisor is killed with SIGKILL.
+
+use std::fs::File;
+use std::os::unix::process::CommandExt;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::time::{Duration, Instant};
+
+/// How to start one service.
+#[derive(Debug, Clone)]
+pub struct Launch {
+    /// The executable.
+    pub program: PathBuf,
+    /// Arguments (config path, `--set`s, `--run-id`).
+    pub args: Vec<String>,
+    /// Log file receiving the child's stdout and stderr (appended across restarts).
+    pub log: PathBuf,
+    /// Extra environment variables.
+    pub env: Vec<(String, String)>,
+}
+
+/// Starts `launch` as a child that dies with this process.
+pub fn spawn(launch: &Launch) -> std::io::Result<Child> {
+    let log = File::options()
+        .create(true)
+        .append(true)
+        .open(&launch.log)?;
+    let log_err = log.try_clone()?;
+    let mut cmd = Command::new(&launch.program);
+    cmd.args(&launch.args)
+        .envs(launch.env.iter().map(|(k, v)| (k, v)))
+        .stdin(Stdio::null())
+        .stdout(log)
+        .stderr(log_err);
+    // SAFETY: only async-signal-safe libc calls between fork and exec.
+    let parent = unsafe { libc::getpid() };
+    unsafe {
+        cmd.pre_exec(move || {
+            libc::setpgid(0, 0);
+            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            // The supervisor may have died between fork and prctl.
+            if libc::getppid() != parent {
+                libc::_exit(1);
+            }
+            Ok(())
+        });
+    }
+    cmd.spawn()
+}
+
+/// Sends `signal` to the child's process.
+pub fn signal(child: &Child, signal: libc::c_int) {
+    // SAFETY: kill with a pid we own.
+    unsafe {
+        libc::kill(child.id() as libc::pid_t, signal);
+    }
+}
+
+/// Asks the child to stop (SIGTERM), waits up to `grace`, then kills it (SIGKILL); reaps it.
+pub fn stop(child: &mut Child, grace: Duration) -> Option<ExitStatus> {
+    if let Ok(Some(status)) = child.try_wait() {
+        return Some(status);
+    }
+    signal(child, libc::SIGTERM);
+    let deadline = Instant::now() + grace;
+    while Instant::now() < deadline {
+        if let Ok(Some(status)) = child.try_wait() {
+            return Some(status);
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let _ = child.kill();
+    child.wait().ok()
+}
+
+/// Waits until `path` exists (a service's ready marker), the child exits, or `timeout`.
+pub fn wait_ready(path: &Path, child: &mut Child, timeout: Duration) -> Result<(), String> {
+    let deadline = Instant::now() + timeout;
+    loop {
+        if path.exists() {
+            return Ok(());
+        }
+        if let Ok(Some(status)) = child.try_wait() {
+            return Err(format!("exited before it was ready ({status})"));
+        }
+        if Instant::now() >= deadline {
+            return Err(format!("was not ready within {timeout:?}"));
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}

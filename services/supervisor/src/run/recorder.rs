@@ -1,0 +1,166 @@
+//! What the supervisor records from the topics: plant states (one per frame), commands,
+//! poses and controller status, plus latency. Rows are assembled at the end, so the mode of
+//! each row comes from the command the plant was actually applying (deterministic in
+//! lockstep regardless of the order messages arrived in).
+
+use crate::run::latency::PipelineLatency;
+use crate::trajectory::TrajectoryRow;
+use keepsight_config::{Config, Timing};
+use keepsight_geometry::{LedProjection, Polar, wrap_angle};
+use keepsight_msgs::{
+    ControlMode, ControlStatus, Direction, PlantState, PoseEstimate, VelocityCommand,
+};
+use std::collections::HashMap;
+
+/// Everything recorded during a run.
+#[derive(Debug, Default)]
+pub struct Recorder {
+    realtime: bool,
+    period_ns: u64,
+    states: Vec<PlantState>,
+    commands: HashMap<u64, VelocityCommand>,
+    poses: HashMap<u64, PoseEstimate>,
+    /// Newest controller status.
+    pub status: Option<ControlStatus>,
+    /// Newest plant state (also between recorded rows).
+    pub latest_state: Option<PlantState>,
+    first_time_ns: Option<u64>,
+    /// Latency histograms.
+    pub latency: PipelineLatency,
+    last_applied_seq: Option<u64>,
+    /// Poses received.
+    pub poses_received: u64,
+    /// Commands received.
+    pub commands_received: u64,
+}
+
+impl Recorder {
+    /// A recorder for `config`'s timing mode and frame rate.
+    pub fn new(config: &Config) -> Self {
+        Recorder {
+            realtime: config.scenario.timing == Timing::Realtime,
+            period_ns: config.camera.period_ns(),
+            ..Recorder::default()
+        }
+    }
+
+    /// Scenario time of the newest plant state, seconds.
+    pub fn scenario_time_s(&self) -> f64 {
+        match (self.first_time_ns, self.latest_state) {
+            (Some(t0), Some(s)) => s.time_ns.saturating_sub(t0) as f64 * 1e-9,
+            _ => 0.0,
+        }
+    }
+
+    /// Converts a plant timestamp to scenario seconds.
+    pub fn scenario_s_of(&self, time_ns: u64) -> f64 {
+        time_ns.saturating_sub(self.first_time_ns.unwrap_or(time_ns)) as f64 * 1e-9
+    }
+
+    /// Records a plant state: every state in lockstep (one per frame), one per camera period
+    /// in realtime (the plant publishes every step there).
+    pub fn on_state(&mut self, s: &PlantState) {
+        let t0 = *self.first_time_ns.get_or_insert(s.time_ns);
+        self.latest_state = Some(*s);
+        if self.realtime
+            && s.applied_command_seq != u64::MAX
+            && self.last_applied_seq != Some(s.applied_command_seq)
+        {
+            self.latency
+                .command_to_applied
+                .record_between(s.applied_command_publish_time_ns, s.applied_time_ns);
+            self.last_applied_seq = Some(s.applied_command_seq);
+        }
+        let keep = match self.states.last() {
+            None => true,
+            Some(_) if !self.realtime => true,
+            Some(last) => {
+                let frame = |t: u64| (t - t0) / self.period_ns.max(1);
+                frame(s.time_ns) > frame(last.time_ns)
+            }
+        };
+        if keep {
+            self.states.push(*s);
+        }
+    }
+
+    /// Records a command.
+    pub fn on_command(&mut self, c: &VelocityCommand) {
+        self.commands_received += 1;
+        self.latency
+            .pose_to_command
+            .record_between(c.source_pose_time_ns, c.publish_time_ns);
+        if self.realtime {
+            self.latency
+                .capture_to_command
+                .record_between(c.source_capture_time_ns, c.publish_time_ns);
+        }
+        self.commands.insert(c.seq, *c);
+    }
+
+    /// Records a pose.
+    pub fn on_pose(&mut self, p: &PoseEstimate) {
+        self.poses_received += 1;
+        if self.realtime {
+            self.latency
+                .capture_to_pose
+                .record_between(p.capture_time_ns, p.publish_time_ns);
+        }
+        self.poses.insert(p.frame_seq, *p);
+    }
+
+    /// Records a controller status.
+    pub fn on_status(&mut self, s: &ControlStatus) {
+        self.status = Some(*s);
+    }
+
+    /// Recorded plant states, in order.
+    pub fn states(&self) -> &[PlantState] {
+        &self.states
+    }
+
+    /// The trajectory rows: true pose per recorded state, the mode and command the plant was
+    /// applying, and the measurement of that frame.
+    pub fn rows(&self, config: &Config) -> Vec<TrajectoryRow> {
+        let intrinsics = config.camera.intrinsics();
+        let landmark = config.landmark();
+        let goal = config.scenario.goal.to_pose();
+        let goal_polar = Polar::of(&goal);
+        let t0 = self.first_time_ns.unwrap_or(0);
+        self.states
+            .iter()
+            .map(|s| {
+                let polar = Polar::of(&s.pose);
+                let cmd = self.commands.get(&s.applied_command_seq);
+                let pose = self.poses.get(&s.seq).filter(|_| !self.realtime);
+                let in_view = LedProjection::of(&intrinsics, &landmark, &s.pose).all_in_image;
+                let measured =
+                    |f: fn(&PoseEstimate) -> f64| pose.filter(|p| p.valid).map_or(f64::NAN, f);
+                TrajectoryRow {
+                    t_s: s.time_ns.saturating_sub(t0) as f64 * 1e-9,
+                    x: s.pose.x_m,
+                    y: s.pose.y_m,
+                    psi: s.pose.psi_rad,
+                    r: polar.r_m,
+                    theta: polar.theta_rad,
+                    phi: polar.phi_rad,
+                    mode: cmd.map_or(ControlMode::Idle, |c| c.mode),
+                    v: s.v_mps,
+                    omega: s.omega_radps,
+                    direction: cmd.map_or(Direction::Undecided, |c| c.direction),
+                    v_cmd: cmd.map_or(0.0, |c| c.v_mps),
+                    omega_cmd: cmd.map_or(0.0, |c| c.omega_radps),
+                    e_r: polar.r_m - goal_polar.r_m,
+                    e_theta: wrap_angle(polar.theta_rad - goal_polar.theta_rad),
+                    e_psi: wrap_angle(s.pose.psi_rad - goal.psi_rad),
+                    measurement_valid: pose.is_some_and(|p| p.valid),
+                    leds_in_view: in_view,
+                    leds_in_view_all_steps: in_view,
+                    u_left: measured(|p| p.u_left_px),
+                    u_right: measured(|p| p.u_right_px),
+                    path_length_m: s.path_length_m,
+                }
+            })
+            .collect()
+    }
+}

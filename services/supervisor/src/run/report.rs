@@ -1,0 +1,228 @@
+//! The run directory: `trajectory.csv`, `summary.json`, `report.md`, `trajectory.svg` and
+//! `errors.svg` (DESIGN.md "Output files of run").
+
+use crate::metrics::RunMetrics;
+use crate::run::StopReason;
+use crate::run::figures;
+use crate::run::latency::PipelineLatencySummary;
+use crate::run::recorder::Recorder;
+use crate::trajectory::{TrajectoryRow, write_trajectory_csv};
+use keepsight_config::{Config, ControlLaw, EstimatorKind, Timing};
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// One injected fault and its effect.
+#[derive(Debug, Clone, Serialize)]
+pub struct FaultReport {
+    /// The killed service.
+    pub service: String,
+    /// Scenario time of the kill, seconds.
+    pub at_s: f64,
+    /// Whether the kill happened (the run may have ended before).
+    pub fired: bool,
+    /// Scenario time from the kill until the plant stood still, ms.
+    pub stop_latency_ms: Option<f64>,
+}
+
+/// `summary.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    /// DESIGN.md's metrics (converged, final errors, max |phi|, FOV violations, ...).
+    #[serde(flatten)]
+    pub metrics: RunMetrics,
+    /// Wall-clock duration of the run (start of the first service to the last report), s.
+    pub wall_time_s: f64,
+    /// Frames per wall-clock second.
+    pub frames_per_wall_second: f64,
+    /// Why the run ended.
+    pub stop_reason: &'static str,
+    /// `lockstep` or `realtime`.
+    pub timing: &'static str,
+    /// `ideal` or `five-mode`.
+    pub law: &'static str,
+    /// `vision` or `ground-truth`.
+    pub estimator: &'static str,
+    /// The run namespace.
+    pub run_id: String,
+    /// Restarts over all services.
+    pub restarts: u32,
+    /// Restarts per service.
+    pub restarts_by_service: BTreeMap<String, u32>,
+    /// Injected faults.
+    pub faults: Vec<FaultReport>,
+    /// Largest stop latency over the injected faults, ms (fault to plant stopped).
+    pub max_stop_latency_ms: Option<f64>,
+    /// Poses the supervisor received.
+    pub poses_received: u64,
+    /// Commands the supervisor received.
+    pub commands_received: u64,
+    /// Per-hop latency (capture-based hops in realtime runs only).
+    pub latency: PipelineLatencySummary,
+}
+
+impl Summary {
+    /// Assembles the summary.
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        config: &Config,
+        run_id: &str,
+        metrics: RunMetrics,
+        stop: StopReason,
+        wall_time_s: f64,
+        restarts_by_service: BTreeMap<String, u32>,
+        faults: Vec<FaultReport>,
+        recorder: &Recorder,
+    ) -> Self {
+        let max_stop_latency_ms = faults
+            .iter()
+            .filter_map(|f| f.stop_latency_ms)
+            .fold(None, |m: Option<f64>, v| Some(m.map_or(v, |m| m.max(v))));
+        Summary {
+            frames_per_wall_second: metrics.frames as f64 / wall_time_s.max(1e-9),
+            metrics,
+            wall_time_s,
+            stop_reason: stop.name(),
+            timing: match config.scenario.timing {
+                Timing::Lockstep => "lockstep",
+                Timing::Realtime => "realtime",
+            },
+            law: match config.controller.law {
+                ControlLaw::Ideal => "ideal",
+                ControlLaw::FiveMode => "five-mode",
+            },
+            estimator: match config.controller.estimator {
+                EstimatorKind::Vision => "vision",
+                EstimatorKind::GroundTruth => "ground-truth",
+            },
+            run_id: run_id.to_owned(),
+            restarts: restarts_by_service.values().sum(),
+            restarts_by_service,
+            faults,
+            max_stop_latency_ms,
+            poses_received: recorder.poses_received,
+            commands_received: recorder.commands_received,
+            latency: recorder.latency.summary(),
+        }
+    }
+}
+
+/// Writes every file of the run directory.
+pub fn write_run_dir(
+    dir: &Path,
+    config: &Config,
+    rows: &[TrajectoryRow],
+    summary: &Summary,
+) -> Result<(), String> {
+    let io = |what: &str, e: &dyn std::fmt::Display| {
+        format!("{}: cannot write {what}: {e}", dir.display())
+    };
+    let csv =
+        std::fs::File::create(dir.join("trajectory.csv")).map_err(|e| io("trajectory.csv", &e))?;
+    write_trajectory_csv(std::io::BufWriter::new(csv), rows)
+        .map_err(|e| io("trajectory.csv", &e))?;
+    let json = serde_json::to_string_pretty(summary).expect("summary serializes");
+    std::fs::write(dir.join("summary.json"), json + "\n").map_err(|e| io("summary.json", &e))?;
+    figures::trajectory_svg(&dir.join("trajectory.svg"), config, rows)
+        .map_err(|e| io("trajectory.svg", &e))?;
+    figures::errors_svg(&dir.join("errors.svg"), config, rows).map_err(|e| io("errors.svg", &e))?;
+    std::fs::write(dir.join("report.md"), report_md(config, summary))
+        .map_err(|e| io("report.md", &e))?;
+    Ok(())
+}
+
+fn report_md(config: &Config, s: &Summary) -> String {
+    let m = &s.metrics;
+    let mut md = String::new();
+    let _ = writeln!(md, "# keepsight run: {}\n", config.scenario.name);
+    let verdict = if m.converged {
+        "converged"
+    } else {
+        "did **not** converge"
+    };
+    let _ = writeln!(
+        md,
+        "The robot {verdict} ({}; {} law, {} estimator, {} timing) after {:.2} s of scenario time \
+         ({:.2} s wall, {} frames).\n",
+        s.stop_reason, s.law, s.estimator, s.timing, m.sim_time_s, s.wall_time_s, m.frames
+    );
+    let _ = writeln!(md, "| metric | value |\n|---|---|");
+    for (k, v) in [
+        (
+            "final position error",
+            format!("{:.4} m", m.final_position_error_m),
+        ),
+        (
+            "final heading error",
+            format!("{:.3} deg", m.final_heading_error_deg),
+        ),
+        (
+            "max abs phi (after first full view)",
+            format!("{:.2} deg", m.max_abs_phi_deg),
+        ),
+        ("FOV-violation frames", m.fov_violation_frames.to_string()),
+        ("path length", format!("{:.3} m", m.path_length_m)),
+        ("mode switches", m.mode_switches.to_string()),
+        ("restarts", s.restarts.to_string()),
+        (
+            "max stop latency",
+            s.max_stop_latency_ms
+                .map_or("n/a".into(), |v| format!("{v:.1} ms")),
+        ),
+    ] {
+        let _ = writeln!(md, "| {k} | {v} |");
+    }
+    let modes: Vec<&str> = m.mode_sequence.iter().map(|m| m.name()).collect();
+    let _ = writeln!(md, "\nMode sequence: {}\n", modes.join(" → "));
+    let _ = writeln!(
+        md,
+        "![trajectory](trajectory.svg)\n\n![errors](errors.svg)\n"
+    );
+    let _ = writeln!(
+        md,
+        "## Latency\n\n| hop | samples | p50 ms | p99 ms | p99.9 ms | max ms |\n|---|---|---|---|---|---|"
+    );
+    for (name, l) in [
+        ("capture → pose", &s.latency.capture_to_pose),
+        ("pose → command", &s.latency.pose_to_command),
+        ("capture → command", &s.latency.capture_to_command),
+        ("command → applied", &s.latency.command_to_applied),
+    ] {
+        match l {
+            Some(l) => {
+                let _ = writeln!(
+                    md,
+                    "| {name} | {} | {:.3} | {:.3} | {:.3} | {:.3} |",
+                    l.count, l.p50_ms, l.p99_ms, l.p99_9_ms, l.max_ms
+                );
+            }
+            None => {
+                let _ = writeln!(md, "| {name} | – | – | – | – | – |");
+            }
+        }
+    }
+    if s.timing == "lockstep" {
+        let _ = writeln!(
+            md,
+            "\nIn lockstep, capture stamps are simulated time, so only the publish-to-publish hop is a wall-clock latency."
+        );
+    }
+    if !s.faults.is_empty() {
+        let _ = writeln!(
+            md,
+            "\n## Faults\n\n| service | at s | fired | stop latency ms |\n|---|---|---|---|"
+        );
+        for f in &s.faults {
+            let _ = writeln!(
+                md,
+                "| {} | {:.2} | {} | {} |",
+                f.service,
+                f.at_s,
+                f.fired,
+                f.stop_latency_ms.map_or("–".into(), |v| format!("{v:.1}"))
+            );
+        }
+    }
+    md
+}

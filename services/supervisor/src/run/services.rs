@@ -1,0 +1,85 @@
+//! The four services the supervisor runs, their binaries and start order.
+
+use keepsight_config::{Config, RestartConfig};
+
+/// A service of the pipeline.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum ServiceKind {
+    /// `keepsight-controller`.
+    Controller,
+    /// `keepsight-pose-estimator`.
+    PoseEstimator,
+    /// `keepsight-camera`.
+    Camera,
+    /// `keepsight-plant-sim` or the configured motor driver (`plant.service`).
+    Plant,
+}
+
+impl ServiceKind {
+    /// Start order: consumers first, the plant (which starts the clock) last, so no message
+    /// of the run is lost and lockstep runs are deterministic.
+    pub const ALL: [ServiceKind; 4] = [
+        ServiceKind::Controller,
+        ServiceKind::PoseEstimator,
+        ServiceKind::Camera,
+        ServiceKind::Plant,
+    ];
+
+    /// Name used on the command line (`--fault`), in logs and as the iceoryx2 node name.
+    pub const fn name(self) -> &'static str {
+        match self {
+            ServiceKind::Controller => "controller",
+            ServiceKind::PoseEstimator => "pose-estimator",
+            ServiceKind::Camera => "camera",
+            ServiceKind::Plant => "plant",
+        }
+    }
+
+    /// Parses a service name (`plant-sim` is accepted for `plant`).
+    pub fn from_name(name: &str) -> Option<Self> {
+        match name {
+            "plant-sim" => Some(ServiceKind::Plant),
+            _ => Self::ALL.into_iter().find(|s| s.name() == name),
+        }
+    }
+
+    /// The executable to start.
+    pub fn binary(self, config: &Config) -> String {
+        match self {
+            ServiceKind::Controller => "keepsight-controller".into(),
+            ServiceKind::PoseEstimator => "keepsight-pose-estimator".into(),
+            ServiceKind::Camera => "keepsight-camera".into(),
+            ServiceKind::Plant => config.plant.service.clone(),
+        }
+    }
+
+    /// Restart settings from `[supervisor.restart]`.
+    pub fn restart(self, config: &Config) -> &RestartConfig {
+        let r = &config.supervisor.restart;
+        match self {
+            ServiceKind::Controller => &r.controller,
+            ServiceKind::PoseEstimator => &r.pose_estimator,
+            ServiceKind::Camera => &r.camera,
+            ServiceKind::Plant => &r.plant,
+        }
+    }
+}
+
+/// Finds `binary` next to the running `keepsight` executable, else on `PATH`.
+pub fn locate_binary(binary: &str) -> Option<std::path::PathBuf> {
+    let candidate = std::path::Path::new(binary);
+    if candidate.components().count() > 1 {
+        return candidate.is_file().then(|| candidate.to_path_buf());
+    }
+    let beside = std::env::current_exe()
+        .ok()
+        .and_then(|exe| exe.parent().map(|d| d.join(binary)))
+        .filter(|p| p.is_file());
+    beside.or_else(|| {
+        std::env::var_os("PATH").and_then(|paths| {
+            std::env::split_paths(&paths)
+                .map(|d| d.join(binary))
+                .find(|p| p.is_file())
+        })
+    })
+}
