@@ -169,7 +169,7 @@ impl Controller {
         self.search_rotated_rad = 0.0;
         self.search_exhausted = false;
         self.fault = ControllerFault::None;
-        self.last_bearing_rad = Some(m.phi_rad);
+        self.last_bearing_rad = Some(self.law.centre_bearing_rad(&self.p, m));
         self.psi_estimate_rad = Some(m.psi_rad);
         self.e_r_m = self.p.e_r_m(m.r_m);
         self.e_theta_rad = self.p.e_theta_rad(m.theta_rad);
@@ -301,15 +301,17 @@ impl Controller {
         let p = &self.p;
         let outward = self.mode == ControlMode::DriveOut;
         let edge = edge_for(self.mode, self.direction).unwrap_or(Edge::Left);
+        // The five-mode law takes phi from the image (centre of the extreme LEDs).
+        let phi = self.law.centre_bearing_rad(p, m);
         let to_r_surface_m = if outward {
             p.r_max_m - m.r_m
         } else {
             m.r_m - p.r_min_m
         };
         // Path length to each surface along the T-curve: |dr| / cos phi and r dtheta / sin phi.
-        let path_to_r_m = to_r_surface_m.max(0.0) / m.phi_rad.cos().abs().max(0.2);
+        let path_to_r_m = to_r_surface_m.max(0.0) / phi.cos().abs().max(0.2);
         let theta_left_rad = (self.e_theta_rad * direction_sign(self.direction)).max(0.0);
-        let path_to_theta_m = m.r_m * theta_left_rad / m.phi_rad.sin().abs().max(0.035);
+        let path_to_theta_m = m.r_m * theta_left_rad / phi.sin().abs().max(0.035);
         let speed = self
             .law
             .drive_speed_mps(p, m, outward)
@@ -319,7 +321,7 @@ impl Controller {
             .max(p.epsilon_v_mps);
         let v = self.ramp(if outward { -speed } else { speed });
         // psi' = theta' on a T-curve (eq. (6) corrected) plus feedback on the edge error.
-        let feedforward = v * m.phi_rad.sin() / m.r_m;
+        let feedforward = v * phi.sin() / m.r_m;
         let omega =
             feedforward + self.p.lambda_omega_per_s * self.law.edge_error_rad(&self.p, m, edge);
         (v, omega)
@@ -335,7 +337,8 @@ impl Controller {
         let phi_ref = (-self.e_r_m.signum()
             * (m.r_m * self.e_theta_rad.sin() / p.radial_lookahead_m).atan())
         .clamp(-limit, limit);
-        let error = self.law.centre_bearing_rad(p, m) - phi_ref;
+        let phi = self.law.centre_bearing_rad(p, m);
+        let error = phi - phi_ref;
         if error.abs() <= p.radial_align_tolerance_rad {
             self.radial_aligned = true;
         } else if error.abs() > 3.0 * p.radial_align_tolerance_rad {
@@ -349,7 +352,7 @@ impl Controller {
             .radial_speed_mps(p, self.e_r_m)
             .clamp(-p.v_max_mps, p.v_max_mps);
         let v = self.ramp(v_des);
-        let omega = v * m.phi_rad.sin() / m.r_m + self.p.lambda_omega_per_s * error;
+        let omega = v * phi.sin() / m.r_m + self.p.lambda_omega_per_s * error;
         (v, omega)
     }
 

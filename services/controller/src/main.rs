@@ -133,8 +133,16 @@ fn run(ctx: &ServiceContext) -> Result<(), IpcError> {
                         on_result(drained.and(r))
                     }
                     Wake::Deadline(_) | Wake::PublisherDied(_) => {
-                        let out = controller.hold(monotonic_ns() as f64 * 1e-9);
-                        on_result(outputs.publish(&out, &last_source))
+                        // Not computed from a frame: source_frame_seq = u64::MAX.
+                        let now = monotonic_ns();
+                        let out = controller.hold(now as f64 * 1e-9);
+                        let source = PoseEstimate {
+                            frame_seq: u64::MAX,
+                            capture_time_ns: now,
+                            publish_time_ns: now,
+                            ..last_source
+                        };
+                        on_result(outputs.publish(&out, &source))
                     }
                     Wake::Tick => ControlFlow::Continue(()),
                 },
