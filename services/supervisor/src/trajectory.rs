@@ -113,3 +113,50 @@ pub fn write_trajectory_csv<W: Write>(out: W, rows: &[TrajectoryRow]) -> csv::Re
     w.flush()?;
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn csv_starts_with_the_design_columns_and_names_modes() {
+        let row = TrajectoryRow {
+            t_s: 0.5,
+            x: -1.0,
+            y: 0.25,
+            psi: 0.1,
+            r: 1.03,
+            theta: 2.9,
+            phi: -0.05,
+            mode: ControlMode::DriveOut,
+            v: -0.2,
+            omega: 0.01,
+            direction: Direction::Clockwise,
+            v_cmd: -0.2,
+            omega_cmd: 0.02,
+            e_r: -0.17,
+            e_theta: -0.24,
+            e_psi: 0.1,
+            measurement_valid: true,
+            leds_in_view: true,
+            leds_in_view_all_steps: true,
+            u_left: 100.0,
+            u_right: 140.0,
+            path_length_m: 1.5,
+        };
+        let mut out = Vec::new();
+        write_trajectory_csv(&mut out, &[row]).unwrap();
+        let text = String::from_utf8(out).unwrap();
+        let mut lines = text.lines();
+        assert!(
+            lines
+                .next()
+                .unwrap()
+                .starts_with("t_s,x,y,psi,r,theta,phi,mode,v,omega,")
+        );
+        let cols: Vec<&str> = lines.next().unwrap().split(',').collect();
+        assert_eq!(cols.len(), TRAJECTORY_HEADER.len());
+        assert_eq!((cols[0], cols[7], cols[8]), ("0.5", "drive-out", "-0.2"));
+        assert_eq!(cols[10], "clockwise");
+    }
+}
