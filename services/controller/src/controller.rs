@@ -102,11 +102,12 @@ impl Controller {
     }
 
     /// Processes one measurement taken at `time_s` and returns the command to hold until
-    /// the next one. An invalid measurement makes the controller hold, and after
+    /// the next one. An invalid (or unusable, see [`Measurement::is_usable`]) measurement
+    /// makes the controller hold, and after
     /// `invalid_poses_before_search` in a row search; a valid one resumes the sequence.
     pub fn update(&mut self, m: &Measurement, time_s: f64) -> ControlOutput {
         let dt_s = self.elapsed_s(time_s);
-        let (v, omega) = if m.valid {
+        let (v, omega) = if m.is_usable() {
             self.on_valid(m)
         } else {
             self.on_invalid(m, dt_s)

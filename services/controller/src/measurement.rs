@@ -35,6 +35,23 @@ impl Measurement {
         Measurement::default()
     }
 
+    /// Whether the measurement can be acted on: valid, every field finite and r > 1 mm (an
+    /// estimator glitch is treated like a lost landmark rather than divided by).
+    pub fn is_usable(&self) -> bool {
+        self.valid
+            && self.r_m.is_finite()
+            && self.r_m > 1e-3
+            && [
+                self.theta_rad,
+                self.psi_rad,
+                self.phi_rad,
+                self.u_left_px,
+                self.u_right_px,
+            ]
+            .iter()
+            .all(|x| x.is_finite())
+    }
+
     /// Maps a `vision/pose` sample. When it is invalid but some LEDs were found, their mean
     /// u gives the bearing hint (`intrinsics` converts pixels to angles).
     pub fn from_pose_estimate(pose: &PoseEstimate, intrinsics: &CameraIntrinsics) -> Self {

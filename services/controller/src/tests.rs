@@ -251,3 +251,26 @@ fn ideal_phi_edge_keeps_every_led_inside_the_margin() {
         }
     }
 }
+
+#[test]
+fn non_finite_or_degenerate_measurements_are_treated_as_invalid() {
+    let cfg = config("five-mode", &[]);
+    let mut c = Controller::new(&cfg);
+    let good = measure(&cfg, &pose(1.8, 210.0, 0.0));
+    c.update(&good, 0.0);
+    for bad in [
+        Measurement { r_m: 0.0, ..good },
+        Measurement {
+            u_left_px: f64::NAN,
+            ..good
+        },
+        Measurement {
+            theta_rad: f64::INFINITY,
+            ..good
+        },
+    ] {
+        let out = c.update(&bad, 0.1);
+        assert_eq!(out.mode, ControlMode::Hold);
+        assert!(out.v_mps.is_finite() && out.omega_radps == 0.0);
+    }
+}
