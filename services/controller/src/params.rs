@@ -21,9 +21,11 @@ pub struct Params {
     pub psi_star_rad: f64,
     /// Controller period (the camera period), seconds.
     pub period_s: f64,
-    /// Largest commanded |v| (the ideal law's v~), m/s.
+    /// Largest commanded |v| (the ideal law's v~): the smaller of `controller.v_max_mps` and
+    /// `plant.v_max_mps`, m/s.
     pub v_max_mps: f64,
-    /// Largest commanded |omega|, rad/s.
+    /// Largest commanded |omega|: the smaller of the controller's and the plant's limit,
+    /// rad/s.
     pub omega_max_radps: f64,
     /// lambda_v, 1/s.
     pub lambda_v_per_s: f64,
