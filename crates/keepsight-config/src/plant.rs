@@ -33,6 +33,10 @@ pub struct PlantConfig {
     pub angular_accel_max_radps2: f64,
     /// Brake to a stop when no command arrived for this long, milliseconds.
     pub watchdog_ms: f64,
+    /// On watchdog expiry stop within one step (motor brake), so the robot stands still at
+    /// most `watchdog_ms` + one step after the last command; `false` decelerates at the
+    /// acceleration limits instead.
+    pub watchdog_emergency_stop: bool,
     /// Standard deviation of multiplicative actuation noise on the realized v and omega of
     /// each step, drawn from the seeded generator (0 = none).
     pub actuation_noise_fraction: f64,
@@ -54,6 +58,7 @@ impl Default for PlantConfig {
             accel_max_mps2: 2.0,
             angular_accel_max_radps2: 8.0,
             watchdog_ms: 200.0,
+            watchdog_emergency_stop: true,
             actuation_noise_fraction: 0.0,
             wheel_slip_fraction: 0.0,
             wheel_base_m: 0.3,

@@ -49,6 +49,7 @@ pub struct Plant {
     path_length_m: f64,
     command: Option<HeldCommand>,
     watchdog: Watchdog,
+    emergency_stop: bool,
     disturbance: Disturbance,
 }
 
@@ -70,6 +71,7 @@ impl Plant {
             path_length_m: 0.0,
             command: None,
             watchdog: Watchdog::new((cfg.watchdog_ms * 1e6).round() as u64),
+            emergency_stop: cfg.watchdog_emergency_stop,
             disturbance: Disturbance::new(cfg, seed),
         }
     }
@@ -110,20 +112,28 @@ impl Plant {
     pub fn step(&mut self) {
         let dt_s = self.step_ns as f64 * 1e-9;
         let moving = self.v_mps != 0.0 || self.omega_radps != 0.0;
+        // The command must still be fresh at the end of this step.
+        let fresh = self.watchdog.update(self.time_ns + self.step_ns, moving);
         let (v_target, omega_target) = match self.command {
-            Some(c) if self.watchdog.update(self.time_ns, moving) => (
+            Some(c) if fresh => (
                 c.v_mps.clamp(-self.v_max_mps, self.v_max_mps),
                 c.omega_radps
                     .clamp(-self.omega_max_radps, self.omega_max_radps),
             ),
             _ => (0.0, 0.0),
         };
-        self.v_mps = slew(self.v_mps, v_target, self.accel_max_mps2 * dt_s);
-        self.omega_radps = slew(
-            self.omega_radps,
-            omega_target,
-            self.angular_accel_max_radps2 * dt_s,
-        );
+        if !fresh && self.command.is_some() && self.emergency_stop {
+            // Watchdog expired: brake to standstill within this step.
+            self.v_mps = 0.0;
+            self.omega_radps = 0.0;
+        } else {
+            self.v_mps = slew(self.v_mps, v_target, self.accel_max_mps2 * dt_s);
+            self.omega_radps = slew(
+                self.omega_radps,
+                omega_target,
+                self.angular_accel_max_radps2 * dt_s,
+            );
+        }
         let (v_real, omega_real) = self.disturbance.realize(self.v_mps, self.omega_radps);
         self.pose = advance(self.integrator, &self.pose, v_real, omega_real, dt_s);
         self.path_length_m += v_real.abs() * dt_s;

@@ -32,7 +32,7 @@ struct Cli {
 }
 
 /// Wall time the lockstep plant waits for a frame's command before advancing without it.
-const LOCKSTEP_WAIT: Duration = Duration::from_millis(250);
+const LOCKSTEP_WAIT: Duration = Duration::from_millis(1000);
 /// Wake the realtime plant's listeners once per this many steps.
 const NOTIFY_EVERY_STEPS: u64 = 10;
 

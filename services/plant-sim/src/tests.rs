@@ -62,8 +62,22 @@ fn rotation_in_place_keeps_position() {
 }
 
 #[test]
-fn watchdog_brakes_to_a_stop_without_commands() {
-    let cfg = PlantConfig::default();
+fn watchdog_stops_within_one_step_of_expiry() {
+    let mut p = plant(PlantConfig::default());
+    p.apply_command(0.4, 0.5, 0);
+    p.advance_to(200_000_000);
+    assert!(p.state().v_mps > 0.0, "still commanded at watchdog_ms");
+    p.advance_to(201_000_000);
+    assert_eq!((p.state().v_mps, p.state().omega_radps), (0.0, 0.0));
+    assert_eq!(p.watchdog(), WatchdogState::Stopped);
+}
+
+#[test]
+fn watchdog_ramp_brakes_to_a_stop_without_commands() {
+    let cfg = PlantConfig {
+        watchdog_emergency_stop: false,
+        ..PlantConfig::default()
+    };
     let mut p = plant(cfg.clone());
     p.apply_command(0.4, 0.5, 0);
     p.advance_to(150_000_000);

@@ -93,8 +93,28 @@ struct Supervised {
 /// A fault in flight.
 struct ActiveFault {
     spec: FaultSpec,
+    /// Plant time of the kill.
     fired_at_ns: Option<u64>,
+    /// Plant time from the kill to the first state at standstill, ms.
     stopped_after_ms: Option<f64>,
+    /// A command computed from a frame captured after the kill was applied before the
+    /// robot had to stop (the service came back within the watchdog / pose timeout).
+    resumed_without_stop: bool,
+}
+
+impl ActiveFault {
+    /// Updates the fault's outcome with a plant state.
+    fn observe(&mut self, s: &PlantState) {
+        let Some(t) = self.fired_at_ns else { return };
+        if self.stopped_after_ms.is_some() || self.resumed_without_stop || s.time_ns < t {
+            return;
+        }
+        if s.v_mps == 0.0 && s.omega_radps == 0.0 {
+            self.stopped_after_ms = Some((s.time_ns - t) as f64 * 1e-6);
+        } else if s.applied_source_frame_seq != u64::MAX && s.applied_source_capture_time_ns > t {
+            self.resumed_without_stop = true;
+        }
+    }
 }
 
 /// Runs the scenario; returns the summary written to `out_dir`.
@@ -201,6 +221,7 @@ fn supervise(
             spec,
             fired_at_ns: None,
             stopped_after_ms: None,
+            resumed_without_stop: false,
         })
         .collect();
     let mut progress = Progress::new(config.supervisor.progress);
@@ -219,14 +240,9 @@ fn supervise(
             Wake::Data(0) => {
                 let _ = states.drain(|s| {
                     recorder.on_state(s);
+                    fire_faults(&mut faults, &mut services, s, recorder.scenario_time_s());
                     for f in faults.iter_mut() {
-                        if let (Some(t), None) = (f.fired_at_ns, f.stopped_after_ms)
-                            && s.time_ns >= t
-                            && s.v_mps == 0.0
-                            && s.omega_radps == 0.0
-                        {
-                            f.stopped_after_ms = Some((s.time_ns - t) as f64 * 1e-6);
-                        }
+                        f.observe(s);
                     }
                 });
                 last_state_wall = Instant::now();
@@ -243,7 +259,6 @@ fn supervise(
             }
             Wake::Tick => {
                 let t_s = recorder.scenario_time_s();
-                fire_faults(&mut faults, &mut services, &recorder, t_s);
                 if let Some(reason) = watch_children(ns, &mut services, wall_start) {
                     stop = Some(reason);
                 }
@@ -308,6 +323,7 @@ fn supervise(
             at_s: f.spec.at_s,
             fired: f.fired_at_ns.is_some(),
             stop_latency_ms: f.stopped_after_ms,
+            resumed_without_stop: f.resumed_without_stop,
         })
         .collect();
     let summary = Summary::new(
@@ -372,11 +388,12 @@ fn last_log_line(path: &std::path::Path) -> String {
         .unwrap_or_else(|| "no output".into())
 }
 
-/// Kills services whose fault time has come.
+/// Kills services whose fault time has come (checked on every plant state, so the kill
+/// lands on the frame where scenario time `t_s` passes the fault time).
 fn fire_faults(
     faults: &mut [ActiveFault],
     services: &mut [Supervised],
-    recorder: &Recorder,
+    state: &PlantState,
     t_s: f64,
 ) {
     for f in faults
@@ -387,7 +404,7 @@ fn fire_faults(
             && let Some(child) = &s.child
         {
             process::signal(child, libc::SIGKILL);
-            f.fired_at_ns = recorder.latest_state.map(|st| st.time_ns);
+            f.fired_at_ns = Some(state.time_ns);
             tracing::warn!(
                 service = s.kind.name(),
                 at_s = t_s,

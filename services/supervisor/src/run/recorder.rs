@@ -87,6 +87,10 @@ impl Recorder {
     /// Records a command.
     pub fn on_command(&mut self, c: &VelocityCommand) {
         self.commands_received += 1;
+        self.commands.insert(c.seq, *c);
+        if c.source_frame_seq == u64::MAX {
+            return; // a hold without a fresh pose: not a pipeline latency
+        }
         self.latency
             .pose_to_command
             .record_between(c.source_pose_time_ns, c.publish_time_ns);
@@ -95,7 +99,6 @@ impl Recorder {
                 .capture_to_command
                 .record_between(c.source_capture_time_ns, c.publish_time_ns);
         }
-        self.commands.insert(c.seq, *c);
     }
 
     /// Records a pose.

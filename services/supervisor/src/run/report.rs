@@ -24,6 +24,8 @@ pub struct FaultReport {
     pub fired: bool,
     /// Scenario time from the kill until the plant stood still, ms.
     pub stop_latency_ms: Option<f64>,
+    /// The service came back and the pipeline resumed before the robot had to stop.
+    pub resumed_without_stop: bool,
 }
 
 /// `summary.json`.
@@ -211,16 +213,17 @@ fn report_md(config: &Config, s: &Summary) -> String {
     if !s.faults.is_empty() {
         let _ = writeln!(
             md,
-            "\n## Faults\n\n| service | at s | fired | stop latency ms |\n|---|---|---|---|"
+            "\n## Faults\n\n| service | at s | fired | stop latency ms | resumed before a stop was needed |\n|---|---|---|---|---|"
         );
         for f in &s.faults {
             let _ = writeln!(
                 md,
-                "| {} | {:.2} | {} | {} |",
+                "| {} | {:.2} | {} | {} | {} |",
                 f.service,
                 f.at_s,
                 f.fired,
-                f.stop_latency_ms.map_or("–".into(), |v| format!("{v:.1}"))
+                f.stop_latency_ms.map_or("–".into(), |v| format!("{v:.1}")),
+                f.resumed_without_stop
             );
         }
     }
