@@ -45,6 +45,16 @@ pub struct EstimatorConfig {
     pub roi_half_size_px: u32,
     /// Blobs closer than this to the image border make the frame invalid, pixels.
     pub border_margin_px: f64,
+    /// A pose whose planar reprojection of the LEDs is off by more than this (RMS) is
+    /// reported as `implausible-pose`, pixels.
+    pub max_reprojection_error_px: f64,
+    /// EKF: centroid noise the measurement model assumes (scales the r, theta, phi
+    /// variances), pixels.
+    pub ekf_centroid_sigma_px: f64,
+    /// EKF: how far the actual forward speed may differ from the command, m/s (1 sigma).
+    pub ekf_speed_sigma_mps: f64,
+    /// EKF: how far the actual turn rate may differ from the command, rad/s (1 sigma).
+    pub ekf_turn_rate_sigma_radps: f64,
 }
 
 impl Default for EstimatorConfig {
@@ -58,6 +68,10 @@ impl Default for EstimatorConfig {
             max_blob_area_px: 2000,
             roi_half_size_px: 24,
             border_margin_px: 2.0,
+            max_reprojection_error_px: 2.0,
+            ekf_centroid_sigma_px: 0.1,
+            ekf_speed_sigma_mps: 0.02,
+            ekf_turn_rate_sigma_radps: 0.05,
         }
     }
 }
@@ -86,5 +100,18 @@ impl EstimatorConfig {
             || "must be >= 4".into(),
         );
         v.non_negative("estimator.border_margin_px", self.border_margin_px);
+        v.positive(
+            "estimator.max_reprojection_error_px",
+            self.max_reprojection_error_px,
+        );
+        v.positive(
+            "estimator.ekf_centroid_sigma_px",
+            self.ekf_centroid_sigma_px,
+        );
+        v.positive("estimator.ekf_speed_sigma_mps", self.ekf_speed_sigma_mps);
+        v.positive(
+            "estimator.ekf_turn_rate_sigma_radps",
+            self.ekf_turn_rate_sigma_radps,
+        );
     }
 }

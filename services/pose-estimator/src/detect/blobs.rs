@@ -1,0 +1,386 @@
+//! Bright-blob extraction in a region of a Gray8 frame: threshold above the region's
+//! background, 8-connected components with area gating, then an intensity-weighted,
+//! background-subtracted centroid in a window grown by [`WINDOW_GROW_PX`] around each
+//! component (vision-and-control.md §4 "Detection").
+
+use core::ffi::c_void;
+use opencv::boxed_ref::BoxedRef;
+use opencv::core::{CV_8UC1, CV_32F, CV_32S, Mat, Rect};
+use opencv::imgproc;
+use opencv::prelude::*;
+
+/// Pixels added on each side of a component's bounding box for its centroid window.
+pub const WINDOW_GROW_PX: i32 = 3;
+
+/// A borrowed Gray8 image: `height` rows of `width` bytes, `stride` bytes apart.
+#[derive(Debug, Clone, Copy)]
+pub struct GrayImage<'a> {
+    /// Pixel bytes (at least `stride * (height - 1) + width`).
+    pub data: &'a [u8],
+    /// Width, pixels.
+    pub width: u32,
+    /// Height, pixels.
+    pub height: u32,
+    /// Row stride, bytes.
+    pub stride: u32,
+}
+
+impl<'a> GrayImage<'a> {
+    /// A view over `data`, or `None` if it is too short for the given size and stride.
+    pub fn new(data: &'a [u8], width: u32, height: u32, stride: u32) -> Option<Self> {
+        let needed = (height as usize).checked_sub(1)? * stride as usize + width as usize;
+        (stride >= width && width > 0 && data.len() >= needed).then_some(GrayImage {
+            data,
+            width,
+            height,
+            stride,
+        })
+    }
+
+    /// An OpenCV `Mat` header over the pixels (no copy).
+    pub fn mat(&self) -> opencv::Result<BoxedRef<'a, Mat>> {
+        // SAFETY: `new` checked that `data` holds `height` rows of `width` bytes `stride`
+        // apart; the Mat is read-only (BoxedRef) and borrows `data` for 'a.
+        let m = unsafe {
+            Mat::new_rows_cols_with_data_unsafe(
+                self.height as i32,
+                self.width as i32,
+                CV_8UC1,
+                self.data.as_ptr().cast::<c_void>().cast_mut(),
+                self.stride as usize,
+            )
+        }?;
+        Ok(BoxedRef::from(m))
+    }
+
+    /// Median of the pixels of `region`, sampled on a grid of about 20 000 points.
+    pub fn median_dn(&self, region: &Rect) -> f64 {
+        let area = (region.width as usize * region.height as usize).max(1);
+        let step = ((area as f64 / 20_000.0).sqrt().floor() as usize).max(1);
+        let mut hist = [0u32; 256];
+        let mut n = 0u32;
+        for y in (region.y as usize..(region.y + region.height) as usize).step_by(step) {
+            let row = &self.data[y * self.stride as usize..];
+            for x in (region.x as usize..(region.x + region.width) as usize).step_by(step) {
+                hist[row[x] as usize] += 1;
+                n += 1;
+            }
+        }
+        let mut acc = 0;
+        for (value, &count) in hist.iter().enumerate() {
+            acc += count;
+            if 2 * acc >= n {
+                return value as f64;
+            }
+        }
+        0.0
+    }
+}
+
+/// A bright blob that passed the area gate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Blob {
+    /// Intensity-weighted centroid (u, v), pixels (pixel (i, j) centred at u = j, v = i).
+    pub centroid_px: [f64; 2],
+    /// Pixels above the threshold.
+    pub area_px: u32,
+    /// Background-subtracted flux in the centroid window, DN.
+    pub flux_dn: f64,
+    /// Bounding box of the thresholded pixels, image coordinates.
+    pub bbox: Rect,
+    /// Whether the blob is within the border margin of the image edge or its centroid
+    /// window is cut by the edge (its centroid would be biased).
+    pub at_border: bool,
+}
+
+/// Thresholds and gates for blob extraction.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BlobParams {
+    /// Pixels brighter than the region's background + this are candidates, DN.
+    pub threshold_dn: f64,
+    /// Smallest accepted area, pixels.
+    pub min_area_px: u32,
+    /// Largest accepted area, pixels.
+    pub max_area_px: u32,
+    /// Blobs closer than this to the image edge are flagged `at_border`, pixels.
+    pub border_margin_px: f64,
+}
+
+/// Extracts blobs; keeps its OpenCV scratch matrices between calls.
+#[derive(Debug)]
+pub struct BlobFinder {
+    params: BlobParams,
+    binary: Mat,
+    labels: Mat,
+    stats: Mat,
+    centroids: Mat,
+    weights: Mat,
+    positive: Mat,
+}
+
+impl BlobFinder {
+    /// A finder with `params`.
+    pub fn new(params: BlobParams) -> Self {
+        BlobFinder {
+            params,
+            binary: Mat::default(),
+            labels: Mat::default(),
+            stats: Mat::default(),
+            centroids: Mat::default(),
+            weights: Mat::default(),
+            positive: Mat::default(),
+        }
+    }
+
+    /// Appends the area-gated blobs of `region` of `image` to `out`.
+    pub fn find(
+        &mut self,
+        image: &GrayImage<'_>,
+        region: Rect,
+        out: &mut Vec<Blob>,
+    ) -> opencv::Result<()> {
+        let mat = image.mat()?;
+        let background_dn = image.median_dn(&region);
+        let roi = Mat::roi(&mat, region)?;
+        imgproc::threshold(
+            &roi,
+            &mut self.binary,
+            background_dn + self.params.threshold_dn,
+            255.0,
+            imgproc::THRESH_BINARY,
+        )?;
+        let n = imgproc::connected_components_with_stats(
+            &self.binary,
+            &mut self.labels,
+            &mut self.stats,
+            &mut self.centroids,
+            8,
+            CV_32S,
+        )?;
+        let margin = self.params.border_margin_px;
+        let (w, h) = (image.width as i32, image.height as i32);
+        for label in 1..n {
+            let stat =
+                |col: i32| -> opencv::Result<i32> { Ok(*self.stats.at_2d::<i32>(label, col)?) };
+            let area = stat(imgproc::CC_STAT_AREA)? as u32;
+            if area < self.params.min_area_px || area > self.params.max_area_px {
+                continue;
+            }
+            let bbox = Rect::new(
+                stat(imgproc::CC_STAT_LEFT)? + region.x,
+                stat(imgproc::CC_STAT_TOP)? + region.y,
+                stat(imgproc::CC_STAT_WIDTH)?,
+                stat(imgproc::CC_STAT_HEIGHT)?,
+            );
+            let grown = Rect::new(
+                bbox.x - WINDOW_GROW_PX,
+                bbox.y - WINDOW_GROW_PX,
+                bbox.width + 2 * WINDOW_GROW_PX,
+                bbox.height + 2 * WINDOW_GROW_PX,
+            );
+            let window = grown & Rect::new(0, 0, w, h);
+            let edge_gap = [
+                bbox.x,
+                bbox.y,
+                w - (bbox.x + bbox.width),
+                h - (bbox.y + bbox.height),
+            ]
+            .into_iter()
+            .min()
+            .unwrap_or(0);
+            let at_border = window != grown || (edge_gap as f64) < margin;
+            let (centroid_px, flux_dn) =
+                self.weighted_centroid(&mat, image, window, background_dn)?;
+            out.push(Blob {
+                centroid_px,
+                area_px: area,
+                flux_dn,
+                bbox,
+                at_border,
+            });
+        }
+        Ok(())
+    }
+
+    /// Intensity-weighted, background-subtracted centroid of `window` (OpenCV moments),
+    /// refined by [`gaussian_weighted_centroid`]. Returns the centroid and the window flux.
+    fn weighted_centroid(
+        &mut self,
+        image: &impl MatTraitConst,
+        gray: &GrayImage<'_>,
+        window: Rect,
+        background_dn: f64,
+    ) -> opencv::Result<([f64; 2], f64)> {
+        let roi = Mat::roi(image, window)?;
+        roi.convert_to(&mut self.weights, CV_32F, 1.0, -background_dn)?;
+        let m = imgproc::moments(&self.weights, false)?;
+        if m.m00 <= 0.0 {
+            let c = [
+                window.x as f64 + (window.width - 1) as f64 / 2.0,
+                window.y as f64 + (window.height - 1) as f64 / 2.0,
+            ];
+            return Ok((c, 0.0));
+        }
+        let moments_centroid = [
+            window.x as f64 + m.m10 / m.m00,
+            window.y as f64 + m.m01 / m.m00,
+        ];
+        // Spot width for the weighting: second moments of the positive part of the window.
+        imgproc::threshold(
+            &self.weights,
+            &mut self.positive,
+            0.0,
+            0.0,
+            imgproc::THRESH_TOZERO,
+        )?;
+        let mp = imgproc::moments(&self.positive, false)?;
+        let sigma_w = if mp.m00 > 0.0 {
+            ((mp.mu20 + mp.mu02) / (2.0 * mp.m00)).sqrt()
+        } else {
+            1.0
+        };
+        let refined = gaussian_weighted_centroid(
+            gray,
+            moments_centroid,
+            sigma_w.clamp(MIN_WEIGHT_SIGMA_PX, MAX_WEIGHT_SIGMA_PX),
+            background_dn,
+        );
+        Ok((refined.unwrap_or(moments_centroid), m.m00))
+    }
+}
+
+/// Narrowest Gaussian weight used in centroid refinement, pixels.
+pub const MIN_WEIGHT_SIGMA_PX: f64 = 0.8;
+/// Widest Gaussian weight used in centroid refinement, pixels.
+pub const MAX_WEIGHT_SIGMA_PX: f64 = 12.0;
+
+/// Iterated Gaussian-weighted centroid: c ← Σ w(x − c) (I − b) x / Σ w(x − c) (I − b) with
+/// w a Gaussian of width `sigma_w_px`, from `start` until it moves less than 1e-4 px.
+///
+/// For a symmetric spot its fixed point is the spot centre whatever the weight width, and an
+/// error in the background level b cancels at the fixed point; the weight suppresses the
+/// background noise of pixels far from the spot, which dominates the plain window centroid
+/// (for sigma = 1 px spots at default noise, about 0.15 px per axis against ~0.03 px here).
+/// Returns `None` if it does not converge or wanders more than 2 sigma from `start`.
+pub fn gaussian_weighted_centroid(
+    image: &GrayImage<'_>,
+    start: [f64; 2],
+    sigma_w_px: f64,
+    background_dn: f64,
+) -> Option<[f64; 2]> {
+    let half = (3.0 * sigma_w_px).ceil() as i64 + 1;
+    let inv = -0.5 / (sigma_w_px * sigma_w_px);
+    let (w, h) = (image.width as i64, image.height as i64);
+    let mut c = start;
+    for _ in 0..30 {
+        let (cu, cv) = (c[0].round() as i64, c[1].round() as i64);
+        let (x0, x1) = ((cu - half).max(0), (cu + half).min(w - 1));
+        let (y0, y1) = ((cv - half).max(0), (cv + half).min(h - 1));
+        let (mut s, mut su, mut sv) = (0.0, 0.0, 0.0);
+        for y in y0..=y1 {
+            let dy = y as f64 - c[1];
+            let wy = (dy * dy * inv).exp();
+            let row = &image.data[y as usize * image.stride as usize..];
+            for x in x0..=x1 {
+                let dx = x as f64 - c[0];
+                let wgt = wy * (dx * dx * inv).exp() * (row[x as usize] as f64 - background_dn);
+                s += wgt;
+                su += wgt * x as f64;
+                sv += wgt * y as f64;
+            }
+        }
+        if s <= 0.0 {
+            return None;
+        }
+        let next = [su / s, sv / s];
+        let step = (next[0] - c[0]).hypot(next[1] - c[1]);
+        c = next;
+        if (c[0] - start[0]).hypot(c[1] - start[1]) > 2.0 * sigma_w_px + 1.0 {
+            return None;
+        }
+        if step < 1e-4 {
+            return Some(c);
+        }
+    }
+    None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn params() -> BlobParams {
+        BlobParams {
+            threshold_dn: 40.0,
+            min_area_px: 2,
+            max_area_px: 2000,
+            border_margin_px: 2.0,
+        }
+    }
+
+    /// A noiseless Gaussian spot on a flat background.
+    fn spot_image(w: usize, h: usize, u: f64, v: f64, sigma: f64) -> Vec<u8> {
+        let mut img = vec![10u8; w * h];
+        for y in 0..h {
+            for x in 0..w {
+                let r2 = (x as f64 - u).powi(2) + (y as f64 - v).powi(2);
+                img[y * w + x] = (10.0 + 200.0 * (-r2 / (2.0 * sigma * sigma)).exp()).round() as u8;
+            }
+        }
+        img
+    }
+
+    #[test]
+    fn centroid_of_a_clean_spot_is_sub_pixel_exact() {
+        let img = spot_image(64, 48, 30.3, 20.7, 1.5);
+        let view = GrayImage::new(&img, 64, 48, 64).unwrap();
+        let mut finder = BlobFinder::new(params());
+        let mut blobs = Vec::new();
+        finder
+            .find(&view, Rect::new(0, 0, 64, 48), &mut blobs)
+            .unwrap();
+        assert_eq!(blobs.len(), 1);
+        let c = blobs[0].centroid_px;
+        assert!(
+            (c[0] - 30.3).abs() < 0.01 && (c[1] - 20.7).abs() < 0.01,
+            "{c:?}"
+        );
+        assert!(!blobs[0].at_border);
+    }
+
+    #[test]
+    fn blobs_at_the_edge_are_flagged_and_tiny_ones_gated() {
+        let mut img = spot_image(64, 48, 1.0, 20.0, 1.5);
+        img[40 * 64 + 40] = 255; // a single hot pixel: below min_area_px
+        let view = GrayImage::new(&img, 64, 48, 64).unwrap();
+        let mut finder = BlobFinder::new(params());
+        let mut blobs = Vec::new();
+        finder
+            .find(&view, Rect::new(0, 0, 64, 48), &mut blobs)
+            .unwrap();
+        assert_eq!(blobs.len(), 1);
+        assert!(blobs[0].at_border);
+    }
+
+    #[test]
+    fn strided_views_and_regions_use_image_coordinates() {
+        let img = spot_image(64, 48, 40.2, 30.6, 1.5);
+        let mut strided = vec![0u8; 80 * 48];
+        for y in 0..48 {
+            strided[y * 80..y * 80 + 64].copy_from_slice(&img[y * 64..y * 64 + 64]);
+        }
+        let view = GrayImage::new(&strided, 64, 48, 80).unwrap();
+        let mut finder = BlobFinder::new(params());
+        let mut blobs = Vec::new();
+        finder
+            .find(&view, Rect::new(30, 20, 20, 20), &mut blobs)
+            .unwrap();
+        assert_eq!(blobs.len(), 1);
+        let c = blobs[0].centroid_px;
+        assert!(
+            (c[0] - 40.2).abs() < 0.01 && (c[1] - 30.6).abs() < 0.01,
+            "{c:?}"
+        );
+        assert!(GrayImage::new(&strided, 64, 48, 60).is_none());
+    }
+}

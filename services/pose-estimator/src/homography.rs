@@ -1,0 +1,160 @@
+//! The paper's pose reconstruction: homography goal → current image of the planar LED square,
+//! Euclidean decomposition, choice of the physical solution, planar pose
+//! (vision-and-control.md §2.1–§2.4).
+//!
+//! With image 1 = goal and image 2 = current, OpenCV's `findHomography(goal, current)` gives
+//! G ~ K (R + t n*ᵀ / d*) K⁻¹ and `decomposeHomographyMat(G, K)` returns (R, t/d*, n*)
+//! candidates, R = R_1to2. `filterHomographyDecompByVisibleRefpoints` keeps those with every
+//! LED in front of both cameras (normalized points, CV_32FC2), and of these the one whose
+//! normal is closest to the known goal-frame normal n* is taken (§2.3). Near the goal,
+//! OpenCV returns a single pure-rotation solution with t = 0 and n = 0 that the visibility
+//! filter would reject: that case is taken as "at the goal position, rotated by R" (§2.3.4).
+//!
+//! The solver works in normalized coordinates (K = I) of a goal camera rolled by
+//! [`VIRTUAL_ROLL_RAD`] about its optical axis (see there for why); the roll is undone exactly.
+
+use crate::camera_model::{CvCamera, VIRTUAL_ROLL_RAD, mat3, roll_matrix, rotate_normalized, vec3};
+use crate::detect::LedDetection;
+use crate::goal::GoalFeatures;
+use crate::planar::robot_pose_of_camera;
+use keepsight_geometry::{CameraPose, Landmark};
+use keepsight_msgs::{Pose2, PoseInvalidReason};
+use nalgebra::{Matrix3, Vector3};
+use opencv::calib3d;
+use opencv::core::{CV_64F, Mat, Point2d, Point2f, Vector, no_array};
+use opencv::prelude::*;
+
+/// Pose from the homography between the goal image and the current image.
+#[derive(Debug)]
+pub struct HomographySolver {
+    /// Goal LEDs in normalized coordinates of the virtually rolled goal camera.
+    goal_rolled: Vec<[f64; 2]>,
+    roll: Matrix3<f64>,
+    identity_k: Mat,
+    d_star_m: f64,
+    goal_camera: CameraPose,
+    /// Unit plane normal in the rolled goal camera frame, pointing from camera to plane.
+    n_star_rolled: Vector3<f64>,
+}
+
+/// Which branch of the decomposition produced a pose.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum HomographyCase {
+    /// Several candidates; the visible one closest to n* was taken.
+    Decomposed,
+    /// OpenCV's pure-rotation case (current position = goal position).
+    PureRotation,
+}
+
+impl HomographySolver {
+    /// A solver for goal features taken from `goal_image_pose` (the goal position, facing
+    /// the landmark).
+    pub fn new(
+        goal: &GoalFeatures,
+        camera: &CvCamera,
+        landmark: &Landmark,
+        goal_image_pose: &Pose2,
+    ) -> opencv::Result<Self> {
+        let roll = roll_matrix(VIRTUAL_ROLL_RAD);
+        let goal_camera = CameraPose::of_robot(goal_image_pose);
+        let n_star = goal_camera.r_cw.inverse() * (-landmark.normal_w());
+        Ok(HomographySolver {
+            goal_rolled: rotate_normalized(&roll, &camera.normalize_px(&goal.leds_px)?),
+            roll,
+            identity_k: Mat::eye(3, 3, CV_64F)?.to_mat()?,
+            d_star_m: goal.d_star_m,
+            goal_camera,
+            n_star_rolled: roll * n_star,
+        })
+    }
+
+    /// The robot pose for the current detection.
+    pub fn solve(
+        &self,
+        det: &LedDetection,
+        camera: &CvCamera,
+    ) -> Result<(Pose2, HomographyCase), PoseInvalidReason> {
+        self.solve_cv(det, camera)
+            .map_err(|_| PoseInvalidReason::HomographyFailed)?
+            .ok_or(PoseInvalidReason::HomographyFailed)
+    }
+
+    fn solve_cv(
+        &self,
+        det: &LedDetection,
+        camera: &CvCamera,
+    ) -> opencv::Result<Option<(Pose2, HomographyCase)>> {
+        // Normalized coordinates throughout, so K = I: G = H' = H R_zᵀ for the rolled goal
+        // frame, i.e. R' = R R_zᵀ, t' = t, n' = R_z n.
+        let current = camera.normalize_px(&det.leds_px)?;
+        let g = calib3d::find_homography(
+            &points_2d(&self.goal_rolled),
+            &points_2d(&current),
+            &mut no_array(),
+            0,
+            3.0,
+        )?;
+        if g.empty() {
+            return Ok(None);
+        }
+        let (mut rs, mut ts, mut ns) = (
+            Vector::<Mat>::new(),
+            Vector::<Mat>::new(),
+            Vector::<Mat>::new(),
+        );
+        let count =
+            calib3d::decompose_homography_mat(&g, &self.identity_k, &mut rs, &mut ts, &mut ns)?;
+        if count == 1 {
+            let r = mat3(&rs.get(0)?)? * self.roll;
+            return Ok(Some((
+                self.pose(&r, &Vector3::zeros()),
+                HomographyCase::PureRotation,
+            )));
+        }
+        let mut visible = Vector::<i32>::new();
+        calib3d::filter_homography_decomp_by_visible_refpoints(
+            &rs,
+            &ns,
+            &points_2f(&self.goal_rolled),
+            &points_2f(&current),
+            &mut visible,
+            &no_array(),
+        )?;
+        let mut best: Option<(f64, usize)> = None;
+        for i in visible.iter() {
+            let n = vec3(&ns.get(i as usize)?)?;
+            let score = n.dot(&self.n_star_rolled);
+            if score.is_finite() && best.is_none_or(|(s, _)| score > s) {
+                best = Some((score, i as usize));
+            }
+        }
+        let Some((_, i)) = best else {
+            return Ok(None);
+        };
+        let r = mat3(&rs.get(i)?)? * self.roll;
+        let t = vec3(&ts.get(i)?)?;
+        Ok(Some((self.pose(&r, &t), HomographyCase::Decomposed)))
+    }
+
+    /// Robot pose from R = R_1to2 and t/d* (§2.4): the current camera centre in the goal
+    /// camera frame is p = -Rᵀ (d* t̂), and R_cw = R_cw* Rᵀ.
+    fn pose(&self, r: &Matrix3<f64>, t_over_d: &Vector3<f64>) -> Pose2 {
+        let p_goal_cam = -(r.transpose() * (t_over_d * self.d_star_m));
+        let r_cw_star = self.goal_camera.r_cw.matrix();
+        let centre_w = self.goal_camera.centre_w.coords + r_cw_star * p_goal_cam;
+        robot_pose_of_camera(&(r_cw_star * r.transpose()), &centre_w)
+    }
+}
+
+fn points_2d(pts: &[[f64; 2]]) -> Vector<Point2d> {
+    pts.iter().map(|p| Point2d::new(p[0], p[1])).collect()
+}
+
+fn points_2f(pts: &[[f64; 2]]) -> Vector<Point2f> {
+    pts.iter()
+        .map(|p| Point2f::new(p[0] as f32, p[1] as f32))
+        .collect()
+}
+
+#[cfg(test)]
+mod tests;
