@@ -82,6 +82,14 @@ pub fn trajectory_svg(
     root.present().map_err(|e| err(&e))
 }
 
+/// Title, axis label, value and colour of one error panel.
+type ErrorSeries = (
+    &'static str,
+    &'static str,
+    fn(&TrajectoryRow) -> f64,
+    RGBColor,
+);
+
 /// Draws e_r = r - r* and e_theta = theta - theta* over time, one panel each.
 pub fn errors_svg(path: &Path, config: &Config, rows: &[TrajectoryRow]) -> Result<(), PlotError> {
     let err = plot_err(path);
@@ -89,19 +97,19 @@ pub fn errors_svg(path: &Path, config: &Config, rows: &[TrajectoryRow]) -> Resul
     root.fill(&WHITE).map_err(|e| err(&e))?;
     let panels = root.split_evenly((2, 1));
     let t_max = rows.last().map_or(1.0, |r| r.t_s).max(1e-3);
-    let series: [(&str, &str, Box<dyn Fn(&TrajectoryRow) -> f64>, RGBColor); 2] = [
-        ("e_r = r - r*", "e_r [m]", Box::new(|r| r.e_r), BLUE),
+    let series: [ErrorSeries; 2] = [
+        ("e_r = r - r*", "e_r [m]", |r| r.e_r, BLUE),
         (
             "e_theta = theta - theta*",
             "e_theta [deg]",
-            Box::new(|r| r.e_theta.to_degrees()),
+            |r| r.e_theta.to_degrees(),
             RED,
         ),
     ];
     for (panel, (title, unit, value, color)) in panels.iter().zip(series) {
         let (lo, hi) = rows
             .iter()
-            .map(&value)
+            .map(value)
             .fold((0.0f64, 0.0f64), |(lo, hi), v| (lo.min(v), hi.max(v)));
         let pad = ((hi - lo) * 0.08).max(1e-3);
         let mut chart = ChartBuilder::on(panel)

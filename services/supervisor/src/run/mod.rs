@@ -304,7 +304,21 @@ fn supervise(
     let _ = commands.drain(|c| recorder.on_command(c));
     let _ = status.drain(|s| recorder.on_status(s));
 
-    let rows = recorder.rows(config);
+    let mut rows = recorder.rows(config);
+    // End the record where the run logically ended, not where the supervisor noticed, so a
+    // lockstep trajectory does not depend on wall-clock timing.
+    if let Some(done) = rows
+        .iter()
+        .position(|r| r.mode == keepsight_msgs::ControlMode::Done)
+    {
+        rows.truncate(done + 1);
+    }
+    if let Some(over) = rows
+        .iter()
+        .position(|r| r.t_s > config.scenario.time_limit_s)
+    {
+        rows.truncate(over);
+    }
     let goal_reached = recorder.status.is_some_and(|s| s.goal_reached);
     let metrics = evaluate(
         &rows,

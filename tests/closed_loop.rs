@@ -1,0 +1,126 @@
+//! The closed loop through all five processes over iceoryx2: convergence in lockstep and in
+//! realtime, lockstep determinism, and two runs on one machine not interfering.
+
+use keepsight_e2e::{SHORT_START, Sandbox};
+
+const PAPER: &str = "configs/paper.toml";
+const TRAJECTORY_HEADER: &str = "t_s,x,y,psi,r,theta,phi,mode,v,omega";
+
+fn assert_converged(summary: &serde_json::Value) {
+    assert_eq!(summary["converged"], true, "{summary:#}");
+    assert_eq!(summary["fov_violation_frames"], 0, "{summary:#}");
+    assert!(
+        summary["final_position_error_m"].as_f64().unwrap() < 0.02,
+        "{summary:#}"
+    );
+    assert!(
+        summary["final_heading_error_deg"].as_f64().unwrap() < 1.0,
+        "{summary:#}"
+    );
+}
+
+#[test]
+fn paper_scenario_converges_through_five_processes_in_lockstep() {
+    let sb = Sandbox::new();
+    let run = sb.run("paper", PAPER, &[]);
+    run.assert_exit(0);
+    let s = run.summary();
+    assert_converged(&s);
+    assert_eq!(s["estimator"], "vision");
+    assert_eq!(s["timing"], "lockstep");
+    assert!(s["frames"].as_u64().unwrap() > 300);
+    assert!(run.trajectory().starts_with(TRAJECTORY_HEADER));
+    // r(0) = 2.75 > r_max: the S-curve starts in mode 3 and ends on the radial line.
+    let modes = run.mode_sequence();
+    let first_active = modes.iter().find(|m| *m != "idle").unwrap();
+    assert_eq!(first_active, "rotate-to-other-edge", "{modes:?}");
+    let tail: Vec<&str> = modes.iter().rev().take(2).map(String::as_str).collect();
+    assert_eq!(tail, ["done", "radial"], "{modes:?}");
+    for m in ["drive-in", "rotate-to-edge", "drive-out"] {
+        assert!(modes.iter().any(|x| x == m), "{m} missing from {modes:?}");
+    }
+    for f in ["report.md", "trajectory.svg", "errors.svg"] {
+        assert!(run.dir.join(f).metadata().unwrap().len() > 100, "{f}");
+    }
+    assert!(sb.leftovers().is_empty(), "{:?}", sb.leftovers());
+}
+
+#[test]
+fn lockstep_runs_are_byte_identical() {
+    let sb = Sandbox::new();
+    let a = sb.run("a", PAPER, &[]);
+    let b = sb.run("b", PAPER, &[]);
+    a.assert_exit(0);
+    b.assert_exit(0);
+    assert!(a.trajectory().lines().count() > 300);
+    assert!(
+        a.trajectory() == b.trajectory(),
+        "trajectory.csv differs between two lockstep runs"
+    );
+}
+
+#[test]
+fn short_scenario_converges_in_realtime() {
+    let sb = Sandbox::new();
+    let run = sb.run(
+        "rt",
+        PAPER,
+        &[
+            "--set",
+            SHORT_START,
+            "--set",
+            "scenario.timing=\"realtime\"",
+        ],
+    );
+    run.assert_exit(0);
+    let s = run.summary();
+    assert_converged(&s);
+    assert_eq!(s["timing"], "realtime");
+    // Realtime: the scenario took about as long on the wall clock.
+    let (sim, wall) = (
+        s["sim_time_s"].as_f64().unwrap(),
+        s["wall_time_s"].as_f64().unwrap(),
+    );
+    assert!(wall > 0.9 * sim, "sim {sim} s, wall {wall} s");
+    assert!(
+        s["latency"]["capture_to_command"]["count"]
+            .as_u64()
+            .unwrap()
+            > 100
+    );
+    assert!(sb.leftovers().is_empty(), "{:?}", sb.leftovers());
+}
+
+#[test]
+fn counter_clockwise_scenario_converges() {
+    let sb = Sandbox::new();
+    let run = sb.run("ccw", "configs/ccw.toml", &[]);
+    run.assert_exit(0);
+    assert_converged(&run.summary());
+    let t = run.trajectory();
+    assert!(
+        t.lines().skip(1).any(|l| l.contains(",counter-clockwise,")),
+        "no counter-clockwise rows"
+    );
+}
+
+#[test]
+fn two_runs_in_parallel_do_not_interfere() {
+    let sb = Sandbox::new();
+    let ccw = ["--set", "scenario.seed=7"];
+    let alone = sb.run("alone", "configs/ccw.toml", &ccw);
+    alone.assert_exit(0);
+    // The same run again, while the paper scenario runs next to it in the same IPC directory.
+    let (paper, beside) = std::thread::scope(|s| {
+        let p = s.spawn(|| sb.run("paper", PAPER, &[]));
+        let c = s.spawn(|| sb.run("beside", "configs/ccw.toml", &ccw));
+        (p.join().unwrap(), c.join().unwrap())
+    });
+    paper.assert_exit(0);
+    beside.assert_exit(0);
+    assert!(
+        alone.trajectory() == beside.trajectory(),
+        "a parallel run changed the trajectory"
+    );
+    assert!(sb.leftovers().is_empty(), "{:?}", sb.leftovers());
+}

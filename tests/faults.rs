@@ -1,0 +1,139 @@
+//! Failure containment through real processes: SIGKILL of the controller, the pose
+//! estimator, the camera and the supervisor itself.
+
+use keepsight_e2e::{SHORT_START, Sandbox, processes_mentioning};
+use std::time::{Duration, Instant};
+
+const PAPER: &str = "configs/paper.toml";
+const REALTIME: &str = "scenario.timing=\"realtime\"";
+
+/// Kills `service` 3 s into a realtime run whose restart backoff (400 ms) outlasts the
+/// watchdog and the pose timeout, so the robot really has to stop; returns the summary.
+fn kill_and_recover(service: &str) -> serde_json::Value {
+    let sb = Sandbox::new();
+    let fault = format!("{service}@3");
+    let backoff = format!("supervisor.restart.{service}.backoff_ms=400");
+    let run = sb.run(
+        service,
+        PAPER,
+        &[
+            "--set",
+            SHORT_START,
+            "--set",
+            REALTIME,
+            "--set",
+            &backoff,
+            "--fault",
+            &fault,
+        ],
+    );
+    run.assert_exit(0);
+    let s = run.summary();
+    assert_eq!(s["converged"], true, "{s:#}");
+    assert_eq!(s["restarts_by_service"][service], 1, "{s:#}");
+    assert_eq!(s["faults"][0]["fired"], true, "{s:#}");
+    assert!(sb.leftovers().is_empty(), "{:?}", sb.leftovers());
+    s
+}
+
+#[test]
+fn killed_controller_stops_the_robot_within_the_watchdog_and_is_restarted() {
+    let s = kill_and_recover("controller");
+    let watchdog_ms = 200.0;
+    let step_ms = 1.0;
+    let latency = s["max_stop_latency_ms"]
+        .as_f64()
+        .expect("the robot stopped");
+    assert!(
+        latency <= watchdog_ms + step_ms,
+        "stopped {latency} ms after the kill"
+    );
+}
+
+#[test]
+fn killed_pose_estimator_makes_the_controller_hold() {
+    let s = kill_and_recover("pose-estimator");
+    // pose_timeout_ms (150) + braking from at most 0.3 m/s at 2 m/s^2 (150 ms) + a frame.
+    let latency = s["max_stop_latency_ms"]
+        .as_f64()
+        .expect("the robot stopped");
+    assert!(
+        latency < 150.0 + 150.0 + 34.0 + 50.0,
+        "stopped {latency} ms after the kill"
+    );
+}
+
+#[test]
+fn killed_camera_makes_the_controller_hold() {
+    let s = kill_and_recover("camera");
+    let latency = s["max_stop_latency_ms"]
+        .as_f64()
+        .expect("the robot stopped");
+    assert!(
+        latency < 150.0 + 150.0 + 34.0 + 50.0,
+        "stopped {latency} ms after the kill"
+    );
+}
+
+#[test]
+fn killed_supervisor_leaves_no_process_and_the_next_run_cleans_up() {
+    let sb = Sandbox::new();
+    let out = sb.out.path().join("killed");
+    let mut sup = sb
+        .keepsight()
+        .args(["run", PAPER, "--out"])
+        .arg(&out)
+        .args(["--set", REALTIME, "--set", "supervisor.progress=false"])
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    // Wait until the run's namespace shows all four services ready.
+    let deadline = Instant::now() + Duration::from_secs(20);
+    let run_dir = loop {
+        let ready = std::fs::read_dir(sb.ipc.path())
+            .unwrap()
+            .flatten()
+            .map(|e| e.path())
+            .find(|p| std::fs::read_dir(p.join("ready")).is_ok_and(|d| d.count() == 4));
+        if let Some(dir) = ready {
+            break dir;
+        }
+        assert!(Instant::now() < deadline, "services did not become ready");
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    let run_id = run_dir.file_name().unwrap().to_string_lossy().into_owned();
+    assert_eq!(processes_mentioning(&run_id).len(), 4, "four services run");
+    sup.kill().unwrap();
+    sup.wait().unwrap();
+    let deadline = Instant::now() + Duration::from_secs(5);
+    while !processes_mentioning(&run_id).is_empty() {
+        assert!(
+            Instant::now() < deadline,
+            "services outlived the supervisor: {:?}",
+            processes_mentioning(&run_id)
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    // The dead run left its shared memory; the next run removes it and succeeds.
+    let stale_prefix = format!("ks_{run_id}_");
+    let stale_shm = || {
+        std::fs::read_dir("/dev/shm")
+            .unwrap()
+            .flatten()
+            .filter(|e| e.file_name().to_string_lossy().starts_with(&stale_prefix))
+            .count()
+    };
+    assert!(
+        stale_shm() > 0,
+        "the killed run should have left shared memory"
+    );
+    let next = sb.run("next", PAPER, &["--set", SHORT_START]);
+    next.assert_exit(0);
+    assert_eq!(
+        stale_shm(),
+        0,
+        "the next run did not clean the stale shared memory"
+    );
+    assert!(!run_dir.exists());
+    assert!(sb.leftovers().is_empty(), "{:?}", sb.leftovers());
+}

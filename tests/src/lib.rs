@@ -1,0 +1,181 @@
+//! Helpers for keepsight's end-to-end tests: run the real `keepsight` binary (which starts the
+//! real service processes) in an isolated IPC directory and read what it wrote.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// The workspace root.
+pub fn workspace() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .unwrap()
+        .to_path_buf()
+}
+
+/// Directory holding the built binaries of the profile this test was built with.
+pub fn bin_dir() -> PathBuf {
+    let exe = std::env::current_exe().expect("test executable path");
+    let dir = exe
+        .parent()
+        .and_then(Path::parent)
+        .expect("target/<profile>")
+        .to_path_buf();
+    for bin in [
+        "keepsight",
+        "keepsight-camera",
+        "keepsight-pose-estimator",
+        "keepsight-controller",
+        "keepsight-plant-sim",
+    ] {
+        assert!(
+            dir.join(bin).is_file(),
+            "{} is missing: build the binaries first (scripts/test does: cargo build --release --workspace --bins)",
+            dir.join(bin).display()
+        );
+    }
+    dir
+}
+
+/// An isolated place for one test: its own IPC base directory and output directory.
+pub struct Sandbox {
+    /// Base directory of the run namespaces (`KEEPSIGHT_IPC_DIR`).
+    pub ipc: tempfile::TempDir,
+    /// Output directories live here.
+    pub out: tempfile::TempDir,
+}
+
+impl Default for Sandbox {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Sandbox {
+    /// A fresh sandbox.
+    pub fn new() -> Self {
+        Sandbox {
+            ipc: tempfile::tempdir().unwrap(),
+            out: tempfile::tempdir().unwrap(),
+        }
+    }
+
+    /// A `keepsight` command with the sandbox's IPC directory.
+    pub fn keepsight(&self) -> Command {
+        let mut cmd = Command::new(bin_dir().join("keepsight"));
+        cmd.current_dir(workspace())
+            .env("KEEPSIGHT_IPC_DIR", self.ipc.path())
+            .env("RUST_LOG", "warn");
+        cmd
+    }
+
+    /// Runs `keepsight run CONFIG --out <out>/<name> ARGS...`.
+    pub fn run(&self, name: &str, config: &str, args: &[&str]) -> RunResult {
+        let dir = self.out.path().join(name);
+        let output = self
+            .keepsight()
+            .args(["run", config, "--out"])
+            .arg(&dir)
+            .args(["--set", "supervisor.progress=false"])
+            .args(args)
+            .output()
+            .unwrap();
+        RunResult { dir, output }
+    }
+
+    /// Shared-memory files and namespace directories the sandbox's runs left behind.
+    pub fn leftovers(&self) -> Vec<PathBuf> {
+        let mut left: Vec<PathBuf> = std::fs::read_dir(self.ipc.path())
+            .unwrap()
+            .flatten()
+            .map(|e| e.path())
+            .collect();
+        for run in &left.clone() {
+            let prefix = format!("ks_{}_", run.file_name().unwrap().to_string_lossy());
+            left.extend(
+                std::fs::read_dir("/dev/shm")
+                    .unwrap()
+                    .flatten()
+                    .filter(|e| e.file_name().to_string_lossy().starts_with(&prefix))
+                    .map(|e| e.path()),
+            );
+        }
+        left
+    }
+}
+
+/// The outcome of one `keepsight run`.
+pub struct RunResult {
+    /// The output directory.
+    pub dir: PathBuf,
+    /// Exit status and output.
+    pub output: Output,
+}
+
+impl RunResult {
+    /// `summary.json`.
+    pub fn summary(&self) -> serde_json::Value {
+        let text = std::fs::read_to_string(self.dir.join("summary.json")).unwrap_or_else(|e| {
+            panic!(
+                "no summary.json ({e}); stderr: {}",
+                String::from_utf8_lossy(&self.output.stderr)
+            )
+        });
+        serde_json::from_str(&text).unwrap()
+    }
+
+    /// `trajectory.csv` as text.
+    pub fn trajectory(&self) -> String {
+        std::fs::read_to_string(self.dir.join("trajectory.csv")).unwrap()
+    }
+
+    /// The modes of `trajectory.csv` in order, consecutive repeats collapsed.
+    pub fn mode_sequence(&self) -> Vec<String> {
+        let mut modes: Vec<String> = Vec::new();
+        for line in self.trajectory().lines().skip(1) {
+            let mode = line.split(',').nth(7).unwrap().to_owned();
+            if modes.last() != Some(&mode) {
+                modes.push(mode);
+            }
+        }
+        modes
+    }
+
+    /// Panics with the run's stderr unless it exited with `code`.
+    pub fn assert_exit(&self, code: i32) {
+        assert_eq!(
+            self.output.status.code(),
+            Some(code),
+            "stderr: {}\nstdout: {}",
+            String::from_utf8_lossy(&self.output.stderr),
+            String::from_utf8_lossy(&self.output.stdout)
+        );
+    }
+}
+
+/// Pids of live processes whose command line mentions `needle`.
+pub fn processes_mentioning(needle: &str) -> Vec<i32> {
+    let mut pids = Vec::new();
+    for entry in std::fs::read_dir("/proc").unwrap().flatten() {
+        let Ok(pid) = entry.file_name().to_string_lossy().parse::<i32>() else {
+            continue;
+        };
+        let Ok(cmdline) = std::fs::read(entry.path().join("cmdline")) else {
+            continue;
+        };
+        let Ok(stat) = std::fs::read_to_string(entry.path().join("stat")) else {
+            continue;
+        };
+        let zombie = stat
+            .rsplit(')')
+            .next()
+            .is_some_and(|rest| rest.trim_start().starts_with('Z'));
+        if !zombie && String::from_utf8_lossy(&cmdline).contains(needle) {
+            pids.push(pid);
+        }
+    }
+    pids
+}
+
+/// A start pose 15 degrees clockwise of the goal's radial line at r = 1.6 m, facing the
+/// landmark: converges in about 17 s of scenario time with the paper config.
+pub const SHORT_START: &str = "scenario.start={x=-1.5455,y=-0.4141,psi_deg=15.0}";
