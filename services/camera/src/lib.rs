@@ -7,11 +7,20 @@
 //!
 //! [`FrameHeader`]: keepsight_msgs::FrameHeader
 
+pub mod device;
 pub mod error;
+pub mod file;
 pub mod image;
 pub mod noise;
+pub mod record;
 pub mod spot;
 pub mod synthetic;
+pub mod truth;
 
+pub use device::DeviceSource;
 pub use error::CameraError;
+pub use file::FileSource;
+pub use record::{
+    FrameRecorder, RecordingFormat, RecordingInfo, record_synthetic, requests_for_trajectory,
+};
 pub use synthetic::{FrameRequest, RenderedFrame, RobotMotion, SyntheticCamera, advance_unicycle};
