@@ -41,7 +41,7 @@ impl Default for RestartConfig {
 }
 
 /// `[supervisor.restart]`: one table per service.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default, rename_all = "kebab-case")]
 pub struct RestartTable {
     /// The camera service.
@@ -50,8 +50,24 @@ pub struct RestartTable {
     pub pose_estimator: RestartConfig,
     /// The controller service.
     pub controller: RestartConfig,
-    /// The plant simulator or motor driver.
+    /// The plant simulator or motor driver. Default `never`: the plant holds the robot's
+    /// state, so a crashed motor driver ends the run with the robot stopped rather than
+    /// being restarted under a moving controller.
     pub plant: RestartConfig,
+}
+
+impl Default for RestartTable {
+    fn default() -> Self {
+        RestartTable {
+            camera: RestartConfig::default(),
+            pose_estimator: RestartConfig::default(),
+            controller: RestartConfig::default(),
+            plant: RestartConfig {
+                policy: RestartPolicy::Never,
+                ..RestartConfig::default()
+            },
+        }
+    }
 }
 
 /// `[supervisor]` section.
