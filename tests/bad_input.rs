@@ -1,7 +1,7 @@
 //! Bad input to `keepsight run`: exit code 2, one line on stderr naming the file, the key and
 //! the reason, and nothing left behind (no process, no shared memory, no namespace).
 
-use keepsight_e2e::Sandbox;
+use keepsight_e2e::{Sandbox, processes_mentioning};
 use std::path::Path;
 
 /// Which config file a case passes.
@@ -132,6 +132,32 @@ const CASES: &[Case] = &[
         expect: &["plant.service", "acme-motor-driver"],
     },
     Case {
+        name: "missing camera device",
+        file: Source::Paper,
+        args: &[
+            "--set",
+            "camera.backend=\"device\"",
+            "--set",
+            "camera.device.path=\"/dev/video-none\"",
+        ],
+        expect: &[
+            "configs/paper.toml",
+            "camera.device.path",
+            "/dev/video-none",
+        ],
+    },
+    Case {
+        name: "missing recording",
+        file: Source::Paper,
+        args: &[
+            "--set",
+            "camera.backend=\"file\"",
+            "--set",
+            "camera.file.path=\"/nonexistent/rec.mkv\"",
+        ],
+        expect: &["camera.file.path", "/nonexistent/rec.mkv"],
+    },
+    Case {
         name: "unknown flag",
         file: Source::Paper,
         args: &["--frobnicate"],
@@ -155,13 +181,17 @@ fn bad_inputs_give_one_line_and_exit_code_2_and_leave_nothing() {
             Source::Paper => "configs/paper.toml".to_owned(),
         };
         let out_dir = sb.out.path().join(case.name.replace(' ', "-"));
-        let output = sb
+        let child = sb
             .keepsight()
             .args(["run", &config, "--out"])
             .arg(&out_dir)
             .args(case.args)
-            .output()
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
             .unwrap();
+        let run_ids = format!("run-{}-", child.id());
+        let output = child.wait_with_output().unwrap();
         let stderr = String::from_utf8_lossy(&output.stderr);
         assert_eq!(
             output.status.code(),
@@ -191,6 +221,8 @@ fn bad_inputs_give_one_line_and_exit_code_2_and_leave_nothing() {
             case.name,
             sb.leftovers()
         );
+        let alive = processes_mentioning(&run_ids);
+        assert!(alive.is_empty(), "{}: processes left: {alive:?}", case.name);
         assert!(
             !Path::new(&out_dir).join("summary.json").exists(),
             "{}",

@@ -16,7 +16,7 @@ use keepsight_config::{CameraBackend, Timing};
 use keepsight_ipc::{
     FramePublisher, IpcError, Subscriber, WaitInput, Wake, monotonic_ns, run_wait_loop,
 };
-use keepsight_msgs::{PlantState, topics};
+use keepsight_msgs::{FrameHeader, PlantState, topics};
 use keepsight_runtime::{ServiceArgs, ServiceContext, fail};
 use std::ops::ControlFlow;
 use std::process::ExitCode;
@@ -176,15 +176,101 @@ fn synthetic(ctx: &ServiceContext, frames: &FramePublisher) -> Result<(), Servic
     error.map_or(Ok(()), Err)
 }
 
-/// Device and file backends (OpenCV capture into the loaned frame).
+/// Device and file backends: OpenCV decodes straight into the loaned frame (Gray8).
 mod keepsight_camera_wiring {
     use super::*;
+    use keepsight_camera::{DeviceSource, FileSource};
+    use keepsight_config::FilePlayback;
+    use keepsight_msgs::PoseEstimate;
 
-    pub fn device(_ctx: &ServiceContext, _frames: &FramePublisher) -> Result<(), ServiceError> {
-        todo!("device backend wiring")
+    /// Opening the source failed: a config problem (path), reported with exit code 2.
+    fn bad_input(e: keepsight_camera::CameraError) -> ! {
+        eprintln!("keepsight-camera: {e}");
+        std::process::exit(keepsight_runtime::EXIT_BAD_INPUT.into());
     }
 
-    pub fn file(_ctx: &ServiceContext, _frames: &FramePublisher) -> Result<(), ServiceError> {
-        todo!("file backend wiring")
+    /// Whether SIGINT/SIGTERM arrived (checked between blocking reads).
+    fn terminated(ctx: &ServiceContext) -> bool {
+        ctx.participant.node().wait(Duration::ZERO).is_err()
+    }
+
+    pub fn device(ctx: &ServiceContext, frames: &FramePublisher) -> Result<(), ServiceError> {
+        let cfg = &ctx.config.camera;
+        let mut source = DeviceSource::open(cfg).unwrap_or_else(|e| bad_input(e));
+        tracing::info!(fps = source.fps(), "device opened");
+        ctx.mark_ready();
+        let (w, h) = (cfg.width_px, cfg.height_px);
+        while !terminated(ctx) {
+            let mut loan = frames.loan(w as usize * h as usize, 0)?;
+            let header = source.read_into(loan.pixels_mut(), w, monotonic_ns())?;
+            *loan.header_mut() = FrameHeader {
+                publish_time_ns: monotonic_ns(),
+                ..header
+            };
+            loan.send()?;
+        }
+        Ok(())
+    }
+
+    pub fn file(ctx: &ServiceContext, frames: &FramePublisher) -> Result<(), ServiceError> {
+        let cfg = &ctx.config.camera;
+        let mut source = FileSource::open(cfg).unwrap_or_else(|e| bad_input(e));
+        let poses: Subscriber<PoseEstimate> = ctx.participant.subscriber(topics::VISION_POSE)?;
+        let period = Duration::from_secs_f64(1.0 / source.fps().max(0.1));
+        tracing::info!(fps = source.fps(), frames = ?source.frame_count(), "file opened");
+        ctx.mark_ready();
+        let (w, h) = (cfg.width_px, cfg.height_px);
+        let mut next = std::time::Instant::now();
+        loop {
+            let mut loan = frames.loan(w as usize * h as usize, 0)?;
+            let Some(header) = source.read_into(loan.pixels_mut(), w)? else {
+                tracing::info!("end of file");
+                return Ok(());
+            };
+            let seq = header.seq;
+            // Capture is stamped on this host's clock (latency, pose staleness); the
+            // recording's own time and truth stay in the header's truth fields.
+            *loan.header_mut() = FrameHeader {
+                capture_time_ns: monotonic_ns(),
+                publish_time_ns: monotonic_ns(),
+                ..header
+            };
+            loan.send()?;
+            match cfg.file.playback {
+                FilePlayback::Native => {
+                    next += period;
+                    let wait = next.saturating_duration_since(std::time::Instant::now());
+                    if ctx.participant.node().wait(wait).is_err() {
+                        return Ok(());
+                    }
+                }
+                FilePlayback::AsFastAsConsumed => {
+                    let mut consumed = false;
+                    run_wait_loop(
+                        &[WaitInput::with_deadline(&poses, Duration::from_secs(2))],
+                        None,
+                        |wake| {
+                            if let Wake::Data(_) = wake {
+                                let _ = poses.drain(|p| consumed |= p.frame_seq >= seq);
+                            } else if let Wake::Deadline(_) = wake {
+                                tracing::warn!(
+                                    frame = seq,
+                                    "no pose for the frame within 2 s; playing on"
+                                );
+                                consumed = true;
+                            }
+                            if consumed {
+                                ControlFlow::Break(())
+                            } else {
+                                ControlFlow::Continue(())
+                            }
+                        },
+                    )?;
+                    if terminated(ctx) {
+                        return Ok(());
+                    }
+                }
+            }
+        }
     }
 }

@@ -46,6 +46,7 @@ pub fn run(args: &RunArgs) -> Result<ExitCode, CliError> {
     keepsight_runtime::init_logging();
     let summary = keepsight::run::run(&request, &config).map_err(|e| match e {
         RunError::BadInput(e) => CliError::BadInput(e.to_string()),
+        RunError::Rejected(line) => CliError::BadInput(line),
         RunError::Failed(e) => CliError::Failed(anyhow::anyhow!(e)),
     })?;
     let m = &summary.metrics;

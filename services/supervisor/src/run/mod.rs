@@ -47,6 +47,10 @@ pub enum RunError {
     /// Bad input: exit code 2.
     #[error(transparent)]
     BadInput(#[from] ConfigError),
+    /// A service rejected its input at start (exit code 2 from it): the one line to print,
+    /// exit code 2.
+    #[error("{0}")]
+    Rejected(String),
     /// The run failed (a service could not start, the pipeline stalled, I/O): exit code 1.
     #[error("{0}")]
     Failed(String),
@@ -65,6 +69,8 @@ pub enum StopReason {
     ServiceLost,
     /// No plant state for a long time although every service is alive.
     Stalled,
+    /// The camera played its file to the end.
+    SourceEnded,
 }
 
 impl StopReason {
@@ -76,6 +82,7 @@ impl StopReason {
             StopReason::Interrupted => "interrupted",
             StopReason::ServiceLost => "service-lost",
             StopReason::Stalled => "stalled",
+            StopReason::SourceEnded => "source-ended",
         }
     }
 }
@@ -206,7 +213,7 @@ fn supervise(
 
     let ready_timeout = Duration::from_secs_f64(config.supervisor.ready_timeout_ms * 1e-3);
     for s in services.iter_mut() {
-        if let Err(e) = start_service(ns, s, ready_timeout, true) {
+        if let Err(e) = start_service(ns, &request.config_path, s, ready_timeout, true) {
             stop_all(&mut services);
             return Err(e);
         }
@@ -229,6 +236,7 @@ fn supervise(
     let mut last_state_wall = Instant::now();
     let mut stop: Option<StopReason> = None;
     let mut stall_warned = false;
+    let file_source = config.camera.backend == keepsight_config::CameraBackend::File;
     let inputs = [
         WaitInput::new(&states),
         WaitInput::new(&commands),
@@ -259,7 +267,13 @@ fn supervise(
             }
             Wake::Tick => {
                 let t_s = recorder.scenario_time_s();
-                if let Some(reason) = watch_children(ns, &mut services, wall_start) {
+                if let Some(reason) = watch_children(
+                    ns,
+                    &mut services,
+                    &request.config_path,
+                    wall_start,
+                    file_source,
+                ) {
                     stop = Some(reason);
                 }
                 if recorder.status.is_some_and(|s| s.goal_reached) {
@@ -357,6 +371,7 @@ fn supervise(
 /// Starts (or restarts) a service; when `wait` is set, blocks until it is ready.
 fn start_service(
     ns: &RunNamespace,
+    config_path: &std::path::Path,
     s: &mut Supervised,
     ready_timeout: Duration,
     wait: bool,
@@ -378,7 +393,16 @@ fn start_service(
             let last = last_log_line(&s.launch.log);
             let line = format!("service {} {why}: {last}", s.kind.name());
             return Err(if code == Some(2) {
-                RunError::BadInput(ConfigError::new(s.kind.name(), "(service)", last))
+                RunError::Rejected(format!(
+                    "{}: rejected by {}: {}",
+                    config_path.display(),
+                    s.launch
+                        .program
+                        .file_name()
+                        .map_or_else(|| s.kind.name().into(), |n| n.to_string_lossy()),
+                    last.split_once(": ")
+                        .map_or(last.as_str(), |(_, rest)| rest)
+                ))
             } else {
                 RunError::Failed(line)
             });
@@ -433,7 +457,9 @@ fn fire_faults(
 fn watch_children(
     ns: &RunNamespace,
     services: &mut [Supervised],
+    config_path: &std::path::Path,
     wall_start: Instant,
+    file_source: bool,
 ) -> Option<StopReason> {
     let now_s = wall_start.elapsed().as_secs_f64();
     for s in services.iter_mut() {
@@ -446,6 +472,10 @@ fn watch_children(
                 Some(2) => Exit::BadInput,
                 _ => Exit::Failure,
             };
+            if s.kind == ServiceKind::Camera && exit == Exit::Success && file_source {
+                tracing::info!("the camera reached the end of its file");
+                return Some(StopReason::SourceEnded);
+            }
             tracing::warn!(service = s.kind.name(), %status, "service exited");
             // Free the dead process's ports (e.g. the single control/command publisher).
             ns.cleanup_dead_nodes();
@@ -461,7 +491,7 @@ fn watch_children(
             && Instant::now() >= at
         {
             s.restart_at = None;
-            if let Err(e) = start_service(ns, s, Duration::ZERO, false) {
+            if let Err(e) = start_service(ns, config_path, s, Duration::ZERO, false) {
                 tracing::error!(service = s.kind.name(), error = %e, "restart failed");
                 return Some(StopReason::ServiceLost);
             }
