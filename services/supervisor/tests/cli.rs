@@ -143,18 +143,6 @@ fn sweep_rejects_bad_input_with_exit_2() {
     let dir = tempfile::tempdir().unwrap();
     let paper = config_path("paper.toml");
     let paper = paper.to_str().unwrap();
-    // paper.toml defaults to the vision estimator, which the in-process loop cannot run yet.
-    let out = keepsight(&[
-        "sweep",
-        paper,
-        "--grid",
-        "2",
-        "--out",
-        dir.path().to_str().unwrap(),
-    ]);
-    assert_eq!(out.status.code(), Some(2));
-    assert!(stderr_line(&out).contains("controller.estimator"));
-
     let starts = dir.path().join("bad.csv");
     std::fs::write(&starts, "x,y\n1,2\n").unwrap();
     let out = keepsight(&["sweep", paper, "--starts", starts.to_str().unwrap()]);
@@ -179,4 +167,32 @@ fn sweep_rejects_bad_input_with_exit_2() {
 
     let out = keepsight(&["sweep", paper]);
     assert_eq!(out.status.code(), Some(2), "--grid or --starts is required");
+}
+
+#[test]
+fn sweep_runs_the_vision_sensing_chain_in_process() {
+    let dir = tempfile::tempdir().unwrap();
+    let paper = config_path("paper.toml");
+    // paper.toml defaults to controller.estimator = "vision": render + detect + pose per frame.
+    let out = keepsight(&[
+        "sweep",
+        paper.to_str().unwrap(),
+        "--grid",
+        "2",
+        "--out",
+        dir.path().to_str().unwrap(),
+    ]);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let csv = std::fs::read_to_string(dir.path().join("sweep.csv")).unwrap();
+    let converged = csv
+        .lines()
+        .skip(1)
+        .filter(|l| l.split(',').nth(3) == Some("true"))
+        .count();
+    assert!(converged >= 1, "{csv}");
 }
