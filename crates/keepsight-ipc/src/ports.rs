@@ -126,8 +126,19 @@ impl Participant {
         topic: &str,
         max_frame_bytes: usize,
     ) -> Result<FramePublisher, IpcError> {
-        let qos = qos_for(topic);
-        let svc = open_frames(&self.node, topic, &qos)?;
+        self.frame_publisher_with_qos(topic, max_frame_bytes, &qos_for(topic))
+    }
+
+    /// Like [`Participant::frame_publisher`], with caller-given delivery settings instead of
+    /// [`qos_for`]'s table: for topics outside the pipeline, e.g. the latency benchmark's
+    /// raw payload topic. Every process of the topic must pass the same `qos`.
+    pub fn frame_publisher_with_qos(
+        &self,
+        topic: &str,
+        max_frame_bytes: usize,
+        qos: &TopicQos,
+    ) -> Result<FramePublisher, IpcError> {
+        let svc = open_frames(&self.node, topic, qos)?;
         let publisher = self.retry_publisher(topic, || {
             svc.publisher_builder()
                 .initial_max_slice_len(max_frame_bytes)
@@ -135,7 +146,7 @@ impl Participant {
                 .max_loaned_samples(qos.publisher_loans)
                 .create()
         })?;
-        let notifier = self.event(topic, &qos)?.notifier(topic)?;
+        let notifier = self.event(topic, qos)?.notifier(topic)?;
         Ok(FramePublisher {
             topic: topic.to_owned(),
             max_frame_bytes,
@@ -147,13 +158,22 @@ impl Participant {
 
     /// A subscriber of `[u8]` frames with a [`FrameHeader`] (latest frame only).
     pub fn frame_subscriber(&self, topic: &str) -> Result<FrameSubscriber, IpcError> {
-        let qos = qos_for(topic);
-        let svc = open_frames(&self.node, topic, &qos)?;
+        self.frame_subscriber_with_qos(topic, &qos_for(topic))
+    }
+
+    /// Like [`Participant::frame_subscriber`], with caller-given delivery settings (see
+    /// [`Participant::frame_publisher_with_qos`]).
+    pub fn frame_subscriber_with_qos(
+        &self,
+        topic: &str,
+        qos: &TopicQos,
+    ) -> Result<FrameSubscriber, IpcError> {
+        let svc = open_frames(&self.node, topic, qos)?;
         let subscriber = svc
             .subscriber_builder()
             .create()
             .map_err(|e| IpcError::port(topic, "create subscriber", e))?;
-        let listener = self.event(topic, &qos)?.listener(topic)?;
+        let listener = self.event(topic, qos)?.listener(topic)?;
         Ok(FrameSubscriber {
             topic: topic.to_owned(),
             subscriber,
@@ -479,6 +499,14 @@ impl FrameLoan<'_> {
     /// The frame's header.
     pub fn header_mut(&mut self) -> &mut FrameHeader {
         self.sample.user_header_mut()
+    }
+
+    /// Publishes the frame without waking the listeners; for subscribers that poll
+    /// (e.g. the benchmark's busy-polling mode). Returns the subscribers reached.
+    pub fn send_quiet(self) -> Result<usize, IpcError> {
+        self.sample
+            .send()
+            .map_err(|e| IpcError::port(&self.owner.topic, "send", e))
     }
 
     /// Publishes the frame and notifies the listeners; returns the subscribers reached.

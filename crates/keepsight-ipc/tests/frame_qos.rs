@@ -1,0 +1,82 @@
+//! Frame ports with caller-given delivery settings (used by `keepsight bench` for its raw
+//! payload topic) and quiet sends: in one process, real iceoryx2 shared memory.
+
+use keepsight_ipc::{IpcError, Participant, RunNamespace, TopicQos, qos_for};
+use keepsight_msgs::topics;
+
+fn scratch(tag: &str) -> (tempfile::TempDir, RunNamespace) {
+    let base = tempfile::tempdir().unwrap();
+    let id = format!("q{}-{tag}", std::process::id());
+    let ns = RunNamespace::with_base(&id, base.path()).unwrap();
+    (base, ns)
+}
+
+fn bench_qos() -> TopicQos {
+    TopicQos {
+        max_subscribers: 1,
+        ..qos_for(topics::CAMERA_FRAME)
+    }
+}
+
+#[test]
+fn large_payload_with_custom_qos_arrives_in_place() {
+    let (_base, ns) = scratch("large");
+    {
+        let me = Participant::join(&ns, "bench").unwrap();
+        let len = 1280 * 720 * 3;
+        let publisher = me
+            .frame_publisher_with_qos("bench/payload", len, &bench_qos())
+            .unwrap();
+        let subscriber = me
+            .frame_subscriber_with_qos("bench/payload", &bench_qos())
+            .unwrap();
+        assert_eq!(publisher.max_frame_bytes(), len);
+
+        let mut loan = publisher.loan(len, 7).unwrap();
+        loan.pixels_mut()[len - 1] = 9;
+        loan.header_mut().seq = 42;
+        loan.header_mut().publish_time_ns = 1234;
+        assert_eq!(loan.send().unwrap(), 1);
+
+        let frame = subscriber.latest().unwrap().expect("frame delivered");
+        assert_eq!(frame.header().seq, 42);
+        assert_eq!(frame.header().publish_time_ns, 1234);
+        assert_eq!(frame.pixels().len(), len);
+        assert!(frame.pixels()[..len - 1].iter().all(|&b| b == 7));
+        assert_eq!(frame.pixels()[len - 1], 9);
+        drop(frame);
+
+        let too_large = publisher.loan(len + 1, 0).map(|_| ());
+        assert!(matches!(too_large, Err(IpcError::FrameTooLarge { .. })));
+    }
+    ns.remove_all().unwrap();
+}
+
+#[test]
+fn quiet_send_delivers_without_waking() {
+    let (_base, ns) = scratch("quiet");
+    {
+        let me = Participant::join(&ns, "bench").unwrap();
+        let publisher = me
+            .frame_publisher_with_qos("bench/payload", 64, &bench_qos())
+            .unwrap();
+        let subscriber = me
+            .frame_subscriber_with_qos("bench/payload", &bench_qos())
+            .unwrap();
+        for seq in 0..3 {
+            let mut loan = publisher.loan(64, seq as u8).unwrap();
+            loan.header_mut().seq = seq;
+            assert_eq!(loan.send_quiet().unwrap(), 1);
+            let frame = subscriber.latest().unwrap().expect("frame delivered");
+            assert_eq!(frame.header().seq, seq);
+        }
+        assert!(subscriber.latest().unwrap().is_none());
+        // No notification was sent: the listener has nothing pending.
+        let mut events = 0;
+        keepsight_ipc::Wakeable::listener(&subscriber)
+            .try_wait(|_| events += 1)
+            .unwrap();
+        assert_eq!(events, 0);
+    }
+    ns.remove_all().unwrap();
+}
