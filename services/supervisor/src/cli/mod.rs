@@ -1,8 +1,10 @@
 //! Command-line interface (clap derive). One module per subcommand.
 
 mod check;
+mod record;
 mod run;
 mod sweep;
+mod teach;
 
 use clap::{Parser, Subcommand};
 use keepsight_config::ConfigError;
@@ -25,6 +27,10 @@ pub enum Command {
     Check(check::CheckArgs),
     /// Run the scenario through all five processes and write the run directory.
     Run(run::RunArgs),
+    /// Save the goal image's LED features (robot standing at the goal).
+    Teach(teach::TeachArgs),
+    /// Render the synthetic camera along a trajectory into a lossless recording.
+    Record(record::RecordArgs),
     /// Run many start poses in one process (no IPC) and write sweep.csv and sweep.svg.
     Sweep(sweep::SweepArgs),
 }
@@ -56,6 +62,8 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode, CliError> {
     match cli.command {
         Command::Check(args) => check::run(&args),
         Command::Run(args) => run::run(&args),
+        Command::Teach(args) => teach::run(&args),
+        Command::Record(args) => record::run(&args),
         Command::Sweep(args) => sweep::run(&args),
     }
 }
