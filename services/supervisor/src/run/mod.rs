@@ -95,6 +95,8 @@ struct Supervised {
     ready: bool,
     restart_at: Option<Instant>,
     tracker: RestartTracker,
+    /// CPU seconds of this service's processes, sampled when they are stopped.
+    cpu_s: f64,
 }
 
 /// A fault in flight.
@@ -208,6 +210,7 @@ fn supervise(
             ready: false,
             restart_at: None,
             tracker: RestartTracker::new(kind.restart(config)),
+            cpu_s: 0.0,
         })
         .collect();
 
@@ -354,6 +357,14 @@ fn supervise(
             resumed_without_stop: f.resumed_without_stop,
         })
         .collect();
+    let wall_s = wall_start.elapsed().as_secs_f64();
+    let mut cpu_percent: BTreeMap<String, f64> = services
+        .iter()
+        .map(|s| (s.kind.name().to_owned(), 100.0 * s.cpu_s / wall_s.max(1e-9)))
+        .collect();
+    if let Some(own) = process::cpu_seconds(std::process::id()) {
+        cpu_percent.insert("supervisor".into(), 100.0 * own / wall_s.max(1e-9));
+    }
     let summary = Summary::new(
         config,
         ns.run_id(),
@@ -362,6 +373,7 @@ fn supervise(
         wall_start.elapsed().as_secs_f64(),
         restarts,
         fault_reports,
+        cpu_percent,
         &recorder,
     );
     report::write_run_dir(&request.out_dir, config, &rows, &summary).map_err(RunError::Failed)?;
@@ -507,10 +519,11 @@ fn watch_children(
     None
 }
 
-/// Stops every service, the plant first (reverse start order).
+/// Stops every service, the plant first (reverse start order), noting their CPU time.
 fn stop_all(services: &mut [Supervised]) {
     for s in services.iter_mut().rev() {
         if let Some(mut child) = s.child.take() {
+            s.cpu_s += process::cpu_seconds(child.id()).unwrap_or(0.0);
             process::stop(&mut child, Duration::from_secs(3));
         }
     }

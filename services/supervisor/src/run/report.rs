@@ -62,6 +62,9 @@ pub struct Summary {
     pub commands_received: u64,
     /// Per-hop latency (capture-based hops in realtime runs only).
     pub latency: PipelineLatencySummary,
+    /// CPU use of each process over the run's wall time, percent of one core (the
+    /// supervisor's includes its own start-up and report writing).
+    pub cpu_percent_by_service: BTreeMap<String, f64>,
 }
 
 impl Summary {
@@ -75,6 +78,7 @@ impl Summary {
         wall_time_s: f64,
         restarts_by_service: BTreeMap<String, u32>,
         faults: Vec<FaultReport>,
+        cpu_percent_by_service: BTreeMap<String, f64>,
         recorder: &Recorder,
     ) -> Self {
         let max_stop_latency_ms = faults
@@ -106,6 +110,7 @@ impl Summary {
             poses_received: recorder.poses_received,
             commands_received: recorder.commands_received,
             latency: recorder.latency.summary(),
+            cpu_percent_by_service,
         }
     }
 }
@@ -209,6 +214,13 @@ fn report_md(config: &Config, s: &Summary) -> String {
             md,
             "\nIn lockstep, capture stamps are simulated time, so only the publish-to-publish hop is a wall-clock latency."
         );
+    }
+    let _ = writeln!(
+        md,
+        "\n## CPU use (percent of one core over the run)\n\n| process | CPU % |\n|---|---|"
+    );
+    for (name, pct) in &s.cpu_percent_by_service {
+        let _ = writeln!(md, "| {name} | {pct:.1} |");
     }
     if !s.faults.is_empty() {
         let _ = writeln!(
