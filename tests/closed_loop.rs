@@ -124,3 +124,36 @@ fn two_runs_in_parallel_do_not_interfere() {
     );
     assert!(sb.leftovers().is_empty(), "{:?}", sb.leftovers());
 }
+
+#[test]
+fn starts_outside_the_annulus_and_out_of_view_converge_through_the_processes() {
+    let sb = Sandbox::new();
+    for config in [
+        "configs/outside-annulus.toml",
+        "configs/landmark-out-of-view.toml",
+    ] {
+        let run = sb.run(config.trim_start_matches("configs/"), config, &[]);
+        run.assert_exit(0);
+        assert_eq!(
+            run.summary()["converged"],
+            true,
+            "{config}: {:#}",
+            run.summary()
+        );
+    }
+    let out_of_view = sb.run("search", "configs/landmark-out-of-view.toml", &[]);
+    assert!(
+        out_of_view.mode_sequence().iter().any(|m| m == "search"),
+        "{:?}",
+        out_of_view.mode_sequence()
+    );
+}
+
+#[test]
+fn ideal_law_converges_through_the_processes() {
+    let sb = Sandbox::new();
+    let run = sb.run("ideal", PAPER, &["--set", "controller.law=\"ideal\""]);
+    run.assert_exit(0);
+    assert_converged(&run.summary());
+    assert_eq!(run.summary()["law"], "ideal");
+}
