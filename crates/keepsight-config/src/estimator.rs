@@ -30,7 +30,7 @@ pub enum PoseFilter {
 pub struct EstimatorConfig {
     /// `homography` or `ippe-square`.
     pub method: PoseMethod,
-    /// `none` or `ekf`.
+    /// `none` or `ekf` (the EKF needs every velocity command: `PoseEstimator::on_command`).
     pub filter: PoseFilter,
     /// Goal-image features saved by `keepsight teach`; when absent (simulation) the goal
     /// features are computed from the camera model at the goal pose.
@@ -45,6 +45,9 @@ pub struct EstimatorConfig {
     pub roi_half_size_px: u32,
     /// Blobs closer than this to the image border make the frame invalid, pixels.
     pub border_margin_px: f64,
+    /// The two LEDs of a vertical side must agree in flux within this ratio (or within the
+    /// flux noise); a brighter one has probably merged with another light.
+    pub max_led_pair_flux_ratio: f64,
     /// A pose whose planar reprojection of the LEDs is off by more than this (RMS) is
     /// reported as `implausible-pose`, pixels.
     pub max_reprojection_error_px: f64,
@@ -60,14 +63,18 @@ pub struct EstimatorConfig {
 impl Default for EstimatorConfig {
     fn default() -> Self {
         EstimatorConfig {
+            // Measured (`cargo run --release -p keepsight-pose-estimator --example accuracy`):
+            // the homography beats IPPE_SQUARE on the radial line and near the goal, and the
+            // EKF fed with the commands cuts the error 5x along driven trajectories.
             method: PoseMethod::Homography,
-            filter: PoseFilter::None,
+            filter: PoseFilter::Ekf,
             goal_features_file: None,
             threshold_dn: 40.0,
             min_blob_area_px: 2,
             max_blob_area_px: 2000,
             roi_half_size_px: 24,
             border_margin_px: 2.0,
+            max_led_pair_flux_ratio: 1.2,
             max_reprojection_error_px: 2.0,
             ekf_centroid_sigma_px: 0.1,
             ekf_speed_sigma_mps: 0.02,
@@ -100,6 +107,11 @@ impl EstimatorConfig {
             || "must be >= 4".into(),
         );
         v.non_negative("estimator.border_margin_px", self.border_margin_px);
+        v.check(
+            self.max_led_pair_flux_ratio.is_finite() && self.max_led_pair_flux_ratio >= 1.0,
+            "estimator.max_led_pair_flux_ratio",
+            || format!("must be a finite ratio >= 1, got {}", self.max_led_pair_flux_ratio),
+        );
         v.positive(
             "estimator.max_reprojection_error_px",
             self.max_reprojection_error_px,

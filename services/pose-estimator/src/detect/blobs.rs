@@ -53,8 +53,10 @@ impl<'a> GrayImage<'a> {
         Ok(BoxedRef::from(m))
     }
 
-    /// Median of the pixels of `region`, sampled on a grid of about 20 000 points.
-    pub fn median_dn(&self, region: &Rect) -> f64 {
+    /// Background level and noise of `region`: the median of its pixels and 1.4826 x their
+    /// median absolute deviation (the standard deviation for Gaussian noise), sampled on a
+    /// grid of about 20 000 points.
+    pub fn background_dn(&self, region: &Rect) -> (f64, f64) {
         let area = (region.width as usize * region.height as usize).max(1);
         let step = ((area as f64 / 20_000.0).sqrt().floor() as usize).max(1);
         let mut hist = [0u32; 256];
@@ -66,15 +68,26 @@ impl<'a> GrayImage<'a> {
                 n += 1;
             }
         }
-        let mut acc = 0;
+        let median = median_of_histogram(&hist, n);
+        let mut deviations = [0u32; 256];
         for (value, &count) in hist.iter().enumerate() {
-            acc += count;
-            if 2 * acc >= n {
-                return value as f64;
-            }
+            deviations[(value as i32 - median as i32).unsigned_abs() as usize] += count;
         }
-        0.0
+        // Integer pixels quantize the MAD; half a level is the least it can resolve.
+        let mad = (median_of_histogram(&deviations, n) as f64).max(0.5);
+        (median as f64, 1.4826 * mad)
     }
+}
+
+fn median_of_histogram(hist: &[u32; 256], n: u32) -> usize {
+    let mut acc = 0;
+    for (value, &count) in hist.iter().enumerate() {
+        acc += count;
+        if 2 * acc >= n {
+            return value;
+        }
+    }
+    0
 }
 
 /// A bright blob that passed the area gate.
@@ -84,13 +97,48 @@ pub struct Blob {
     pub centroid_px: [f64; 2],
     /// Pixels above the threshold.
     pub area_px: u32,
-    /// Background-subtracted flux in the centroid window, DN.
-    pub flux_dn: f64,
+    /// Brightness and shape of the spot.
+    pub shape: SpotShape,
     /// Bounding box of the thresholded pixels, image coordinates.
     pub bbox: Rect,
     /// Whether the blob is within the border margin of the image edge or its centroid
     /// window is cut by the edge (its centroid would be biased).
     pub at_border: bool,
+}
+
+/// Brightness and shape of a spot, for checking that the four LEDs look alike.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SpotShape {
+    /// Background-subtracted flux in the centroid window, DN.
+    pub flux_dn: f64,
+    /// Background level the spot was measured against, DN.
+    pub background_dn: f64,
+    /// Background noise (standard deviation) of the search region, DN.
+    pub noise_dn: f64,
+    /// Width of the Gaussian weight used for the centroid, pixels.
+    pub weight_sigma_px: f64,
+    /// Pixels in the centroid window.
+    pub window_px: u32,
+    /// Second central moments (u², v², uv) of the positive part of the window, px².
+    pub covariance_px2: [f64; 3],
+    /// Whether any window pixel is at 255 (flux then underestimates the light).
+    pub saturated: bool,
+}
+
+impl SpotShape {
+    /// Expected noise of `flux_dn`: background noise over the window plus shot noise (one
+    /// electron per DN), DN.
+    pub fn flux_sigma_dn(&self) -> f64 {
+        (self.window_px as f64 * self.noise_dn * self.noise_dn + self.flux_dn.max(0.0)).sqrt()
+    }
+
+    /// Square root of the larger eigenvalue of the covariance: the spot's long-axis sigma, px.
+    pub fn major_sigma_px(&self) -> f64 {
+        let [a, b, c] = self.covariance_px2;
+        (0.5 * (a + b) + (0.25 * (a - b) * (a - b) + c * c).sqrt())
+            .max(0.0)
+            .sqrt()
+    }
 }
 
 /// Thresholds and gates for blob extraction.
@@ -140,7 +188,7 @@ impl BlobFinder {
         out: &mut Vec<Blob>,
     ) -> opencv::Result<()> {
         let mat = image.mat()?;
-        let background_dn = image.median_dn(&region);
+        let (background_dn, noise_dn) = image.background_dn(&region);
         let roi = Mat::roi(&mat, region)?;
         imgproc::threshold(
             &roi,
@@ -189,12 +237,12 @@ impl BlobFinder {
             .min()
             .unwrap_or(0);
             let at_border = window != grown || (edge_gap as f64) < margin;
-            let (centroid_px, flux_dn) =
-                self.weighted_centroid(&mat, image, window, background_dn)?;
+            let (centroid_px, shape) =
+                self.weighted_centroid(&mat, image, window, background_dn, noise_dn)?;
             out.push(Blob {
                 centroid_px,
                 area_px: area,
-                flux_dn,
+                shape,
                 bbox,
                 at_border,
             });
@@ -203,23 +251,42 @@ impl BlobFinder {
     }
 
     /// Intensity-weighted, background-subtracted centroid of `window` (OpenCV moments),
-    /// refined by [`gaussian_weighted_centroid`]. Returns the centroid and the window flux.
+    /// refined by [`gaussian_weighted_centroid`], and the spot's brightness and shape.
     fn weighted_centroid(
         &mut self,
         image: &impl MatTraitConst,
         gray: &GrayImage<'_>,
         window: Rect,
         background_dn: f64,
-    ) -> opencv::Result<([f64; 2], f64)> {
+        noise_dn: f64,
+    ) -> opencv::Result<([f64; 2], SpotShape)> {
         let roi = Mat::roi(image, window)?;
+        let mut max_dn = 0.0;
+        opencv::core::min_max_loc(
+            &roi,
+            None,
+            Some(&mut max_dn),
+            None,
+            None,
+            &opencv::core::no_array(),
+        )?;
         roi.convert_to(&mut self.weights, CV_32F, 1.0, -background_dn)?;
         let m = imgproc::moments(&self.weights, false)?;
+        let mut shape = SpotShape {
+            flux_dn: m.m00,
+            background_dn,
+            noise_dn,
+            weight_sigma_px: 1.0,
+            window_px: (window.width * window.height) as u32,
+            covariance_px2: [0.0; 3],
+            saturated: max_dn >= 255.0,
+        };
         if m.m00 <= 0.0 {
             let c = [
                 window.x as f64 + (window.width - 1) as f64 / 2.0,
                 window.y as f64 + (window.height - 1) as f64 / 2.0,
             ];
-            return Ok((c, 0.0));
+            return Ok((c, shape));
         }
         let moments_centroid = [
             window.x as f64 + m.m10 / m.m00,
@@ -235,17 +302,19 @@ impl BlobFinder {
         )?;
         let mp = imgproc::moments(&self.positive, false)?;
         let sigma_w = if mp.m00 > 0.0 {
+            shape.covariance_px2 = [mp.mu20 / mp.m00, mp.mu02 / mp.m00, mp.mu11 / mp.m00];
             ((mp.mu20 + mp.mu02) / (2.0 * mp.m00)).sqrt()
         } else {
             1.0
         };
+        shape.weight_sigma_px = sigma_w.clamp(MIN_WEIGHT_SIGMA_PX, MAX_WEIGHT_SIGMA_PX);
         let refined = gaussian_weighted_centroid(
             gray,
             moments_centroid,
-            sigma_w.clamp(MIN_WEIGHT_SIGMA_PX, MAX_WEIGHT_SIGMA_PX),
+            shape.weight_sigma_px,
             background_dn,
         );
-        Ok((refined.unwrap_or(moments_centroid), m.m00))
+        Ok((refined.unwrap_or(moments_centroid), shape))
     }
 }
 

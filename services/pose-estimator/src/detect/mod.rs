@@ -9,7 +9,7 @@ pub mod blobs;
 pub mod square;
 
 use crate::camera_model::CvCamera;
-use blobs::{Blob, BlobFinder, BlobParams, GrayImage};
+use blobs::{Blob, BlobFinder, BlobParams, GrayImage, SpotShape};
 use keepsight_config::EstimatorConfig;
 use keepsight_msgs::PoseInvalidReason;
 use opencv::core::Rect;
@@ -27,6 +27,8 @@ pub struct LedDetection {
     pub undistorted_px: [[f64; 2]; 4],
     /// Number of area-gated blobs in the search that produced the result.
     pub blobs_found: u32,
+    /// Brightness and shape of each spot, TL, TR, BR, BL.
+    pub spots: [SpotShape; 4],
     /// Whether the result came from the tracking regions (not the full frame).
     pub tracked: bool,
 }
@@ -46,6 +48,7 @@ pub struct LedDetector {
     finder: BlobFinder,
     tolerance: SquareTolerance,
     roi_half_size_px: i32,
+    max_pair_flux_ratio: f64,
     last: Option<[[f64; 2]; 4]>,
     blobs: Vec<Blob>,
 }
@@ -63,6 +66,7 @@ impl LedDetector {
             }),
             tolerance: SquareTolerance::around(horizon_v_px),
             roi_half_size_px: config.roi_half_size_px as i32,
+            max_pair_flux_ratio: config.max_led_pair_flux_ratio,
             last: None,
             blobs: Vec::new(),
         }
@@ -180,13 +184,46 @@ impl LedDetector {
         if corners.iter().any(|&i| self.blobs[i].at_border) {
             return Err(fail(PoseInvalidReason::AtImageBorder, n));
         }
+        let spots = corners.map(|i| self.blobs[i].shape);
+        if !pairs_look_alike(&spots, self.max_pair_flux_ratio) {
+            return Err(fail(PoseInvalidReason::TooManyBlobs, n));
+        }
         Ok(LedDetection {
             leds_px: corners.map(|i| raw[i]),
             undistorted_px: corners.map(|i| und[i]),
+            spots,
             blobs_found: n as u32,
             tracked: false,
         })
     }
+}
+
+/// Flux differences within a vertical pair beyond this many standard deviations of their
+/// expected noise fail [`pairs_look_alike`] even below the configured ratio.
+pub const PAIR_FLUX_SIGMAS: f64 = 5.0;
+/// Largest ratio of the spot sizes (long-axis sigma) within a vertical pair.
+pub const MAX_PAIR_SIZE_RATIO: f64 = 1.5;
+
+/// Whether the two LEDs of each vertical side (TL/BL, TR/BR) look alike in flux and size.
+///
+/// The two LEDs of a side are at the same distance and seen at mirrored elevations, so their
+/// spots match whatever the LEDs' emission pattern. A blob that merges an LED with another
+/// light next to it (a reflection, a lamp on the line of sight) is brighter or longer than its
+/// partner, and its centroid is pulled off the LED: a small shift that a 2r* pose turns into
+/// centimetres. The window fluxes must agree within `max_flux_ratio` or within
+/// [`PAIR_FLUX_SIGMAS`] standard deviations of their noise (the looser of the two), the sizes
+/// within [`MAX_PAIR_SIZE_RATIO`].
+pub fn pairs_look_alike(spots: &[SpotShape; 4], max_flux_ratio: f64) -> bool {
+    [(0, 3), (1, 2)].into_iter().all(|(a, b)| {
+        let (sa, sb) = (&spots[a], &spots[b]);
+        let (lo, hi) = (sa.flux_dn.min(sb.flux_dn), sa.flux_dn.max(sb.flux_dn));
+        let noise = sa.flux_sigma_dn().hypot(sb.flux_sigma_dn());
+        let flux_ok =
+            lo > 0.0 && (hi / lo <= max_flux_ratio || hi - lo <= PAIR_FLUX_SIGMAS * noise);
+        let (ma, mb) = (sa.major_sigma_px(), sb.major_sigma_px());
+        let size_ok = ma.max(mb) <= MAX_PAIR_SIZE_RATIO * ma.min(mb);
+        flux_ok && size_ok
+    })
 }
 
 fn full_frame(image: &GrayImage<'_>) -> Rect {

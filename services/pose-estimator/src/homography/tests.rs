@@ -44,6 +44,7 @@ fn detection(s: &Scene, pose: &Pose2) -> LedDetection {
     LedDetection {
         leds_px: px,
         undistorted_px: [und[0], und[1], und[2], und[3]],
+        spots: Default::default(),
         blobs_found: 4,
         tracked: false,
     }
