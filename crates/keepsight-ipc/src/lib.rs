@@ -28,7 +28,7 @@ pub use ports::{
     Participant, Publisher, Subscriber, Wakeable,
 };
 pub use qos::{TopicQos, chunks_per_publisher, qos_for};
-pub use wait::{LoopExit, WaitInput, Wake, run_wait_loop};
+pub use wait::{LoopExit, WaitInput, Wake, run_wait_loop, try_run_wait_loop};
 
 /// Routes iceoryx2's own log records (target `iceoryx2_bb_loggers`) at `level` and above into
 /// `tracing`; call once at process start, after installing the tracing subscriber.

@@ -144,3 +144,24 @@ pub fn run_wait_loop(
         Err(e) => Err(IpcError::port("waitset", "wait", e)),
     }
 }
+
+/// Like [`run_wait_loop`], for callbacks that can fail: the first error ends the loop and is
+/// returned (IPC errors of the loop itself convert into `E`).
+pub fn try_run_wait_loop<E: From<IpcError>>(
+    inputs: &[WaitInput<'_>],
+    tick: Option<Duration>,
+    mut on_wake: impl FnMut(Wake) -> Result<ControlFlow<()>, E>,
+) -> Result<LoopExit, E> {
+    let mut error = None;
+    let exit = run_wait_loop(inputs, tick, |wake| match on_wake(wake) {
+        Ok(flow) => flow,
+        Err(e) => {
+            error = Some(e);
+            ControlFlow::Break(())
+        }
+    })?;
+    match error {
+        Some(e) => Err(e),
+        None => Ok(exit),
+    }
+}

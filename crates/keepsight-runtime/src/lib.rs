@@ -6,13 +6,13 @@
 //! A service's `main.rs` is wiring only:
 //!
 //! ```no_run
-//! # use clap::Parser;
-//! #[derive(Parser)]
-//! struct Cli { #[command(flatten)] service: keepsight_runtime::ServiceArgs }
-//! let cli = Cli::parse();
-//! let ctx = keepsight_runtime::start("plant", &cli.service);
-//! // open ports through ctx.participant, then:
-//! ctx.mark_ready();
+//! fn main() -> std::process::ExitCode {
+//!     keepsight_runtime::service_main("keepsight-plant-sim", "plant", "Simulated plant", |ctx| {
+//!         // open ports through ctx.participant, then:
+//!         ctx.mark_ready();
+//!         Ok(())
+//!     })
+//! }
 //! ```
 
 use keepsight_config::{Config, ConfigError};
@@ -141,8 +141,65 @@ impl ServiceContext {
     }
 }
 
-/// Prints a fatal run-time error as one line and returns exit code 1.
-pub fn fail(service: &str, error: &dyn std::fmt::Display) -> ExitCode {
-    eprintln!("keepsight-{service}: {error}");
-    ExitCode::from(EXIT_FAILURE)
+/// How a service's run ended badly.
+#[derive(Debug)]
+pub enum Failure {
+    /// Its input is unusable (config, device path, goal-features file): exit code 2.
+    BadInput(String),
+    /// It failed while running: exit code 1.
+    Failed(String),
+}
+
+impl Failure {
+    /// A run-time failure.
+    pub fn failed(e: impl std::fmt::Display) -> Self {
+        Failure::Failed(e.to_string())
+    }
+
+    /// A bad-input failure.
+    pub fn bad_input(e: impl std::fmt::Display) -> Self {
+        Failure::BadInput(e.to_string())
+    }
+}
+
+impl From<keepsight_ipc::IpcError> for Failure {
+    fn from(e: keepsight_ipc::IpcError) -> Self {
+        Failure::failed(e)
+    }
+}
+
+/// The command line every service has: the common [`ServiceArgs`].
+#[derive(Debug, clap::Parser)]
+struct ServiceCli {
+    #[command(flatten)]
+    service: ServiceArgs,
+}
+
+/// The whole `main` of a service: parses [`ServiceArgs`] (help names `binary` and
+/// `about`), loads the config, joins the namespace as node `node_name`, runs `run` and turns
+/// its outcome into one line on stderr and the exit code (0, 1, or 2 for bad input).
+pub fn service_main(
+    binary: &'static str,
+    node_name: &str,
+    about: &'static str,
+    run: impl FnOnce(&ServiceContext) -> Result<(), Failure>,
+) -> ExitCode {
+    use clap::{CommandFactory, FromArgMatches};
+    let matches = ServiceCli::command()
+        .name(binary)
+        .about(about)
+        .get_matches();
+    let cli = ServiceCli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
+    let ctx = start(node_name, &cli.service);
+    match run(&ctx) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(Failure::BadInput(line)) => {
+            eprintln!("{binary}: {line}");
+            ExitCode::from(EXIT_BAD_INPUT)
+        }
+        Err(Failure::Failed(line)) => {
+            eprintln!("{binary}: {line}");
+            ExitCode::from(EXIT_FAILURE)
+        }
+    }
 }

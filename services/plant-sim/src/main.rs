@@ -5,31 +5,19 @@
 //!   state is published, listeners are woken every 10 ms.
 //! - `lockstep`: publishes state k, waits for the command computed from frame k (its
 //!   `source_frame_seq`), then advances one camera period and publishes state k + 1. If no
-//!   command arrives within `plant.lockstep_wait_ms` of wall time (a service died), it
-//!   advances without one, so the watchdog still stops the robot in scenario time.
+//!   command arrives within [`LOCKSTEP_WAIT`] of wall time (a service died), it advances
+//!   without one, so the watchdog still stops the robot in scenario time.
 
-use clap::Parser;
 use keepsight_config::Timing;
 use keepsight_ipc::{
-    IpcError, LoopExit, Publisher, Subscriber, WaitInput, Wake, monotonic_ns, run_wait_loop,
+    IpcError, LoopExit, Publisher, Subscriber, WaitInput, Wake, monotonic_ns, try_run_wait_loop,
 };
 use keepsight_msgs::{PlantState, VelocityCommand, topics};
 use keepsight_plant_sim::Plant;
-use keepsight_runtime::{ServiceArgs, ServiceContext, fail};
+use keepsight_runtime::{Failure, ServiceContext};
 use std::ops::ControlFlow;
 use std::process::ExitCode;
 use std::time::Duration;
-
-#[derive(Parser)]
-#[command(
-    name = "keepsight-plant-sim",
-    version,
-    about = "Simulated unicycle plant (stand-in for the motor driver)"
-)]
-struct Cli {
-    #[command(flatten)]
-    service: ServiceArgs,
-}
 
 /// Wall time the lockstep plant waits for a frame's command before advancing without it.
 const LOCKSTEP_WAIT: Duration = Duration::from_millis(1000);
@@ -37,15 +25,15 @@ const LOCKSTEP_WAIT: Duration = Duration::from_millis(1000);
 const NOTIFY_EVERY_STEPS: u64 = 10;
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
-    let ctx = keepsight_runtime::start("plant", &cli.service);
-    match run(&ctx) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => fail("plant-sim", &e),
-    }
+    keepsight_runtime::service_main(
+        "keepsight-plant-sim",
+        "plant",
+        "Simulated unicycle plant (stand-in for the motor driver)",
+        run,
+    )
 }
 
-fn run(ctx: &ServiceContext) -> Result<(), IpcError> {
+fn run(ctx: &ServiceContext) -> Result<(), Failure> {
     let cfg = &ctx.config;
     let states = ctx
         .participant
@@ -85,6 +73,26 @@ fn publish(
     .map(|_| ())
 }
 
+/// Applies frame k's command (if it came), advances one camera period, publishes state k+1.
+fn advance(
+    plant: &mut Plant,
+    states: &Publisher<PlantState>,
+    k: &mut u64,
+    period_ns: u64,
+    cmd: Option<VelocityCommand>,
+) -> Result<(), IpcError> {
+    match cmd {
+        Some(c) => plant.apply_velocity_command(&c, plant.time_ns()),
+        None => tracing::warn!(
+            frame = *k,
+            "no command for frame within {LOCKSTEP_WAIT:?}; advancing without"
+        ),
+    }
+    *k += 1;
+    plant.advance_to(*k * period_ns);
+    publish(states, plant, *k, 0, true)
+}
+
 fn lockstep(
     mut plant: Plant,
     states: &Publisher<PlantState>,
@@ -93,50 +101,28 @@ fn lockstep(
 ) -> Result<LoopExit, IpcError> {
     let mut k = 0u64;
     publish(states, &plant, k, 0, true)?;
-    let mut error = None;
-    let advance = |plant: &mut Plant, k: &mut u64, cmd: Option<VelocityCommand>| {
-        match cmd {
-            Some(c) => plant.apply_velocity_command(&c, plant.time_ns()),
-            None => tracing::warn!(
-                frame = *k,
-                "no command for frame within {LOCKSTEP_WAIT:?}; advancing without"
-            ),
-        }
-        *k += 1;
-        plant.advance_to(*k * period_ns);
-        publish(states, plant, *k, 0, true)
-    };
-    let exit = run_wait_loop(
+    try_run_wait_loop(
         &[WaitInput::with_deadline(commands, LOCKSTEP_WAIT)],
         None,
         |wake| {
-            let result = match wake {
+            match wake {
                 Wake::Data(_) => {
                     let mut matching = None;
-                    let drained = commands.drain(|c| {
+                    commands.drain(|c| {
                         if c.source_frame_seq == k {
                             matching = Some(*c);
                         }
-                    });
-                    match (drained, matching) {
-                        (Err(e), _) => Err(e),
-                        (Ok(_), Some(c)) => advance(&mut plant, &mut k, Some(c)),
-                        (Ok(_), None) => Ok(()),
+                    })?;
+                    if matching.is_some() {
+                        advance(&mut plant, states, &mut k, period_ns, matching)?;
                     }
                 }
-                Wake::Deadline(_) => advance(&mut plant, &mut k, None),
-                Wake::PublisherDied(_) | Wake::Tick => Ok(()),
-            };
-            match result {
-                Ok(()) => ControlFlow::Continue(()),
-                Err(e) => {
-                    error = Some(e);
-                    ControlFlow::Break(())
-                }
+                Wake::Deadline(_) => advance(&mut plant, states, &mut k, period_ns, None)?,
+                Wake::PublisherDied(_) | Wake::Tick => {}
             }
+            Ok(ControlFlow::Continue(()))
         },
-    )?;
-    error.map_or(Ok(exit), Err)
+    )
 }
 
 fn realtime(
@@ -147,41 +133,24 @@ fn realtime(
     let step = Duration::from_nanos(plant.step_ns());
     let t0 = monotonic_ns();
     publish(states, &plant, 0, t0, true)?;
-    let mut error = None;
-    let exit = run_wait_loop(&[WaitInput::new(commands)], Some(step), |wake| {
+    try_run_wait_loop(&[WaitInput::new(commands)], Some(step), |wake| {
         let now = monotonic_ns().saturating_sub(t0);
-        let result = match wake {
+        match wake {
             Wake::Data(_) => {
                 plant.advance_to(now);
-                commands
-                    .drain(|c| plant.apply_velocity_command(c, now))
-                    .map(|_| ())
+                commands.drain(|c| plant.apply_velocity_command(c, now))?;
             }
             Wake::Tick => {
                 let before = plant.time_ns() / plant.step_ns();
                 plant.advance_to(now);
                 let steps = plant.time_ns() / plant.step_ns();
                 if steps > before {
-                    publish(
-                        states,
-                        &plant,
-                        steps,
-                        t0,
-                        steps / NOTIFY_EVERY_STEPS != before / NOTIFY_EVERY_STEPS,
-                    )
-                } else {
-                    Ok(())
+                    let wake = steps / NOTIFY_EVERY_STEPS != before / NOTIFY_EVERY_STEPS;
+                    publish(states, &plant, steps, t0, wake)?;
                 }
             }
-            Wake::Deadline(_) | Wake::PublisherDied(_) => Ok(()),
-        };
-        match result {
-            Ok(()) => ControlFlow::Continue(()),
-            Err(e) => {
-                error = Some(e);
-                ControlFlow::Break(())
-            }
+            Wake::Deadline(_) | Wake::PublisherDied(_) => {}
         }
-    })?;
-    error.map_or(Ok(exit), Err)
+        Ok(ControlFlow::Continue(()))
+    })
 }

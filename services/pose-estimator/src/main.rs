@@ -2,76 +2,66 @@
 //! `camera/frame` (latest frame only) and `control/command` (drives the optional EKF),
 //! publishes one `vision/pose` per frame, valid or with the reason it is not.
 
-use clap::Parser;
-use keepsight_ipc::{
-    IpcError, Publisher, Subscriber, WaitInput, Wake, monotonic_ns, run_wait_loop,
-};
+use keepsight_ipc::{Publisher, Subscriber, WaitInput, Wake, monotonic_ns, try_run_wait_loop};
 use keepsight_msgs::{PoseEstimate, VelocityCommand, topics};
 use keepsight_pose_estimator::PoseEstimator;
-use keepsight_runtime::{ServiceArgs, ServiceContext, fail};
+use keepsight_runtime::{Failure, ServiceContext};
 use std::ops::ControlFlow;
 use std::process::ExitCode;
 
-#[derive(Parser)]
-#[command(
-    name = "keepsight-pose-estimator",
-    version,
-    about = "LED detection + homography pose estimation"
-)]
-struct Cli {
-    #[command(flatten)]
-    service: ServiceArgs,
-}
-
 fn main() -> ExitCode {
-    let cli = Cli::parse();
-    let ctx = keepsight_runtime::start("pose-estimator", &cli.service);
-    let estimator = match PoseEstimator::new(&ctx.config) {
-        Ok(e) => e,
-        Err(e) => {
-            // A missing or mismatched goal-features file is bad input.
-            eprintln!("keepsight-pose-estimator: {e}");
-            return ExitCode::from(keepsight_runtime::EXIT_BAD_INPUT);
-        }
-    };
-    match run(&ctx, estimator) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => fail("pose-estimator", &e),
-    }
+    keepsight_runtime::service_main(
+        "keepsight-pose-estimator",
+        "pose-estimator",
+        "LED detection + homography pose estimation",
+        run,
+    )
 }
 
-fn run(ctx: &ServiceContext, mut estimator: PoseEstimator) -> Result<(), IpcError> {
+fn run(ctx: &ServiceContext) -> Result<(), Failure> {
+    // One OpenCV thread: no oversubscription next to the other services, and the same
+    // floating-point summation order on every run (lockstep determinism).
+    opencv::core::set_num_threads(1).map_err(Failure::failed)?;
+    // A missing or mismatched goal-features file is bad input.
+    let mut estimator = PoseEstimator::new(&ctx.config).map_err(Failure::bad_input)?;
     let frames = ctx.participant.frame_subscriber(topics::CAMERA_FRAME)?;
     let commands: Subscriber<VelocityCommand> =
         ctx.participant.subscriber(topics::CONTROL_COMMAND)?;
     let poses: Publisher<PoseEstimate> = ctx.participant.publisher(topics::VISION_POSE)?;
     ctx.mark_ready();
-    let mut error = None;
+    // When a command takes effect: at its frame's capture in lockstep (the plant applies it
+    // there), on arrival in realtime.
+    let lockstep = ctx.config.scenario.timing == keepsight_config::Timing::Lockstep;
+    let apply_commands = |estimator: &mut PoseEstimator| {
+        commands.drain(|c| {
+            let at = if lockstep {
+                c.source_capture_time_ns
+            } else {
+                c.publish_time_ns
+            };
+            estimator.on_command(c.v_mps, c.omega_radps, at);
+        })
+    };
     let inputs = [WaitInput::new(&frames), WaitInput::new(&commands)];
-    run_wait_loop(&inputs, None, |wake| {
-        let result = match wake {
-            Wake::Data(0) => match frames.latest() {
-                Ok(Some(frame)) => {
+    try_run_wait_loop(&inputs, None, |wake| {
+        match wake {
+            Wake::Data(0) => {
+                // Every command published before this frame is already queued: feed them to
+                // the filter first, so the estimate never depends on wake-up order.
+                apply_commands(&mut estimator)?;
+                if let Some(frame) = frames.latest()? {
                     let mut pose = estimator.estimate(frame.pixels(), frame.header());
                     drop(frame);
                     pose.publish_time_ns = monotonic_ns();
-                    poses.send(pose).map(|_| ())
+                    poses.send(pose)?;
                 }
-                Ok(None) => Ok(()),
-                Err(e) => Err(e),
-            },
-            Wake::Data(_) => commands
-                .drain(|c| estimator.on_command(c.v_mps, c.omega_radps, c.source_capture_time_ns))
-                .map(|_| ()),
-            Wake::Deadline(_) | Wake::PublisherDied(_) | Wake::Tick => Ok(()),
-        };
-        match result {
-            Ok(()) => ControlFlow::Continue(()),
-            Err(e) => {
-                error = Some(e);
-                ControlFlow::Break(())
             }
+            Wake::Data(_) => {
+                apply_commands(&mut estimator)?;
+            }
+            Wake::Deadline(_) | Wake::PublisherDied(_) | Wake::Tick => {}
         }
+        Ok::<_, Failure>(ControlFlow::Continue(()))
     })?;
-    error.map_or(Ok(()), Err)
+    Ok(())
 }

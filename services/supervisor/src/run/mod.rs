@@ -319,6 +319,7 @@ fn supervise(
     // Pick up what arrived while stopping.
     let _ = states.drain(|s| recorder.on_state(s));
     let _ = commands.drain(|c| recorder.on_command(c));
+    let _ = poses.drain(|p| recorder.on_pose(p));
     let _ = status.drain(|s| recorder.on_status(s));
 
     let mut rows = recorder.rows(config);

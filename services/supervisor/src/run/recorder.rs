@@ -123,7 +123,7 @@ impl Recorder {
     }
 
     /// The trajectory rows: true pose per recorded state, the mode and command the plant was
-    /// applying, and the measurement of that frame.
+    /// applying, and the measurement (pose estimate) that command was computed from.
     pub fn rows(&self, config: &Config) -> Vec<TrajectoryRow> {
         let intrinsics = config.camera.intrinsics();
         let landmark = config.landmark();
@@ -135,7 +135,9 @@ impl Recorder {
             .map(|s| {
                 let polar = Polar::of(&s.pose);
                 let cmd = self.commands.get(&s.applied_command_seq);
-                let pose = self.poses.get(&s.seq).filter(|_| !self.realtime);
+                // The measurement behind the applied command (always recorded before the
+                // state that applies it, so the row does not depend on arrival timing).
+                let pose = self.poses.get(&s.applied_source_frame_seq);
                 let in_view = LedProjection::of(&intrinsics, &landmark, &s.pose).all_in_image;
                 let measured =
                     |f: fn(&PoseEstimate) -> f64| pose.filter(|p| p.valid).map_or(f64::NAN, f);
