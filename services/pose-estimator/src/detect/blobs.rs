@@ -345,18 +345,27 @@ pub fn gaussian_weighted_centroid(
         let (cu, cv) = (c[0].round() as i64, c[1].round() as i64);
         let (x0, x1) = ((cu - half).max(0), (cu + half).min(w - 1));
         let (y0, y1) = ((cv - half).max(0), (cv + half).min(h - 1));
+        // The Gaussian weight is separable: one exp per column and per row.
+        let wx: Vec<f64> = (x0..=x1)
+            .map(|x| {
+                let dx = x as f64 - c[0];
+                (dx * dx * inv).exp()
+            })
+            .collect();
         let (mut s, mut su, mut sv) = (0.0, 0.0, 0.0);
         for y in y0..=y1 {
             let dy = y as f64 - c[1];
             let wy = (dy * dy * inv).exp();
-            let row = &image.data[y as usize * image.stride as usize..];
-            for x in x0..=x1 {
-                let dx = x as f64 - c[0];
-                let wgt = wy * (dx * dx * inv).exp() * (row[x as usize] as f64 - background_dn);
-                s += wgt;
-                su += wgt * x as f64;
-                sv += wgt * y as f64;
+            let row = &image.data[y as usize * image.stride as usize + x0 as usize..];
+            let (mut rs, mut rsu) = (0.0, 0.0);
+            for (k, (&p, &w)) in row.iter().zip(&wx).enumerate() {
+                let wgt = w * (p as f64 - background_dn);
+                rs += wgt;
+                rsu += wgt * (x0 as f64 + k as f64);
             }
+            s += wy * rs;
+            su += wy * rsu;
+            sv += wy * rs * y as f64;
         }
         if s <= 0.0 {
             return None;
