@@ -26,6 +26,10 @@ const GATE_CHI2: f64 = 16.27;
 const MAX_REJECTIONS: u32 = 5;
 /// A gap longer than this without any measurement restarts the filter, seconds.
 const MAX_GAP_S: f64 = 2.0;
+/// Without a command this recent the motion is unknown and measurements pass through
+/// unfiltered (the filter restarts from each), seconds. Keeps a caller that never calls
+/// `on_command`, or a stopped controller, from dragging the pose along a stale command.
+pub const COMMAND_TIMEOUT_S: f64 = 0.5;
 
 /// Measurement noise model (see the module docs).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -76,6 +80,7 @@ pub struct PoseEkf {
     state: Option<(Vector3<f64>, Matrix3<f64>)>,
     time_ns: u64,
     command: (f64, f64),
+    last_command_ns: Option<u64>,
     rejections: u32,
 }
 
@@ -99,6 +104,7 @@ impl PoseEkf {
             state: None,
             time_ns: 0,
             command: (0.0, 0.0),
+            last_command_ns: None,
             rejections: 0,
         }
     }
@@ -109,12 +115,20 @@ impl PoseEkf {
             self.predict_to(time_ns);
         }
         self.command = (v_mps, omega_radps);
+        self.last_command_ns = Some(self.last_command_ns.map_or(time_ns, |t| t.max(time_ns)));
     }
 
     /// Corrects the state with a measurement taken at `time_ns`; returns the filtered pose.
     pub fn update(&mut self, z: &PolarMeasurement, time_ns: u64) -> Pose2 {
         let gap_s = time_ns.abs_diff(self.time_ns) as f64 * 1e-9;
-        if self.state.is_none() || gap_s > MAX_GAP_S || self.rejections >= MAX_REJECTIONS {
+        let commanded = self
+            .last_command_ns
+            .is_some_and(|t| time_ns.saturating_sub(t) as f64 * 1e-9 <= COMMAND_TIMEOUT_S);
+        if !commanded
+            || self.state.is_none()
+            || gap_s > MAX_GAP_S
+            || self.rejections >= MAX_REJECTIONS
+        {
             self.initialise(z, time_ns);
             return self.pose().expect("initialised");
         }
@@ -168,10 +182,12 @@ impl PoseEkf {
         })
     }
 
-    /// Forgets the state; the next measurement restarts the filter.
+    /// Forgets the state and the commands; the next measurement restarts the filter.
     pub fn reset(&mut self) {
         self.state = None;
         self.rejections = 0;
+        self.last_command_ns = None;
+        self.command = (0.0, 0.0);
     }
 
     fn initialise(&mut self, z: &PolarMeasurement, time_ns: u64) {
@@ -280,8 +296,10 @@ mod tests {
             phi_rad: 0.1,
         };
         let sig = f.model.sigmas(truth.r_m, truth.theta_rad);
-        // A deterministic zero-mean sequence of +-1 sigma errors in theta.
+        // A deterministic zero-mean sequence of +-1 sigma errors in theta, robot commanded
+        // to stand still.
         for k in 0..200u64 {
+            f.on_command(0.0, 0.0, k * 33_000_000);
             let s = if k % 2 == 0 { 1.0 } else { -1.0 };
             let z = PolarMeasurement {
                 theta_rad: truth.theta_rad + s * sig[1],
@@ -295,6 +313,28 @@ mod tests {
     }
 
     #[test]
+    fn without_recent_commands_measurements_pass_through() {
+        let mut f = ekf();
+        let a = PolarMeasurement {
+            r_m: 2.0,
+            theta_rad: 3.0,
+            phi_rad: 0.1,
+        };
+        let b = PolarMeasurement { r_m: 2.1, ..a };
+        f.update(&a, 0);
+        let p = Polar::of(&f.update(&b, 33_000_000));
+        assert!((p.r_m - 2.1).abs() < 1e-12, "never commanded: unfiltered");
+        f.on_command(0.0, 0.0, 33_000_000);
+        let p = Polar::of(&f.update(&a, 66_000_000));
+        assert!(p.r_m > 2.0 + 1e-6, "commanded: filtered");
+        let p = Polar::of(&f.update(&b, 2_000_000_000));
+        assert!(
+            (p.r_m - 2.1).abs() < 1e-12,
+            "command stale: unfiltered again"
+        );
+    }
+
+    #[test]
     fn an_outlier_is_gated() {
         let mut f = ekf();
         let z = PolarMeasurement {
@@ -302,6 +342,7 @@ mod tests {
             theta_rad: 3.0,
             phi_rad: 0.0,
         };
+        f.on_command(0.0, 0.0, 0);
         f.update(&z, 0);
         let before = f.pose().unwrap();
         let wild = PolarMeasurement { r_m: 3.0, ..z };
