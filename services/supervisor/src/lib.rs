@@ -3,6 +3,7 @@
 //! ([`trajectory`]), sweeps ([`sweep`]) and their plots ([`plot`]). The command line lives
 //! in the binary (`main.rs` and `cli/`, one module per subcommand).
 
+pub mod bench;
 pub mod metrics;
 pub mod plot;
 pub mod run;

@@ -1,5 +1,6 @@
 //! Command-line interface (clap derive). One module per subcommand.
 
+mod bench;
 mod check;
 mod record;
 mod run;
@@ -33,6 +34,11 @@ pub enum Command {
     Record(record::RecordArgs),
     /// Run many start poses in one process (no IPC) and write sweep.csv and sweep.svg.
     Sweep(sweep::SweepArgs),
+    /// Latency benchmark: transport (zero-copy vs socket), pipeline, compute.
+    Bench(bench::BenchArgs),
+    /// Subscriber side of a transport benchmark case (spawned by `bench`).
+    #[command(hide = true)]
+    BenchPeer(bench::BenchPeerArgs),
 }
 
 /// How a subcommand failed: bad input (exit 2, one line `FILE: KEY: REASON`) or a failure
@@ -65,5 +71,7 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode, CliError> {
         Command::Teach(args) => teach::run(&args),
         Command::Record(args) => record::run(&args),
         Command::Sweep(args) => sweep::run(&args),
+        Command::Bench(args) => bench::run(&args),
+        Command::BenchPeer(args) => bench::peer(&args),
     }
 }

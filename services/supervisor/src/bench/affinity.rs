@@ -1,0 +1,68 @@
+//! Pinning the calling thread to one CPU core (`sched_setaffinity`), and restoring the mask
+//! it had before.
+
+/// A thread's CPU mask, saved to be restored.
+pub struct SavedMask(libc::cpu_set_t);
+
+/// The calling thread's current CPU mask.
+pub fn current() -> Option<SavedMask> {
+    // SAFETY: a zeroed cpu_set_t is a valid empty set; sched_getaffinity fills it.
+    let mut set: libc::cpu_set_t = unsafe { std::mem::zeroed() };
+    let rc =
+        unsafe { libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set) };
+    (rc == 0).then_some(SavedMask(set))
+}
+
+/// Restores a mask saved by [`current`].
+pub fn restore(mask: &SavedMask) -> std::io::Result<()> {
+    // SAFETY: the mask came from sched_getaffinity.
+    let rc = unsafe { libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mask.0) };
+    if rc == 0 {
+        Ok(())
+    } else {
+        Err(std::io::Error::last_os_error())
+    }
+}
+
+/// Pins the calling thread (and the processes it spawns afterwards) to `core`.
+pub fn pin_to(core: usize) -> std::io::Result<()> {
+    // SAFETY: a zeroed cpu_set_t is a valid empty set; CPU_SET stays within its bounds for
+    // core < CPU_SETSIZE, checked first.
+    unsafe {
+        if core >= libc::CPU_SETSIZE as usize {
+            return Err(std::io::Error::from(std::io::ErrorKind::InvalidInput));
+        }
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        libc::CPU_SET(core, &mut set);
+        if libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) == 0 {
+            Ok(())
+        } else {
+            Err(std::io::Error::last_os_error())
+        }
+    }
+}
+
+/// The core the calling thread is running on right now.
+pub fn running_on() -> Option<usize> {
+    // SAFETY: sched_getcpu has no preconditions.
+    let cpu = unsafe { libc::sched_getcpu() };
+    usize::try_from(cpu).ok()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pins_and_restores_in_a_thread() {
+        std::thread::spawn(|| {
+            let saved = current().expect("mask readable");
+            pin_to(0).expect("core 0 exists");
+            assert_eq!(running_on(), Some(0));
+            restore(&saved).unwrap();
+            assert!(pin_to(100_000).is_err());
+        })
+        .join()
+        .unwrap();
+    }
+}

@@ -1,0 +1,161 @@
+//! Compute part: the per-frame work of the pipeline in one thread, on the frames of the
+//! real closed loop (plant, synthetic camera, pose estimator, controller in process, as the
+//! services run them), timed with `Instant` per operation.
+
+use crate::bench::ids;
+use crate::bench::model::{Measurement, Params, Part};
+use crate::bench::stats::NsHistogram;
+use keepsight_camera::{FrameRequest, RobotMotion, SyntheticCamera};
+use keepsight_config::Config;
+use keepsight_controller::{Controller, Measurement as ControllerInput};
+use keepsight_plant_sim::Plant;
+use keepsight_pose_estimator::PoseEstimator;
+use std::time::Instant;
+
+/// Time per operation, ns.
+#[derive(Debug, Default, Clone)]
+pub struct ComputeTimes {
+    /// Rendering one synthetic frame into a buffer (the camera service's work).
+    pub render_frame: NsHistogram,
+    /// LED detection + pose estimation on one frame (the pose estimator's work).
+    pub detect_and_pose: NsHistogram,
+    /// One controller update (the controller's work per pose).
+    pub controller_step: NsHistogram,
+    /// One plant integration step (mean over the steps between two frames).
+    pub plant_step: NsHistogram,
+    /// One CLOCK_MONOTONIC read (mean over batches of 1,000), the stamping cost.
+    pub clock_read: NsHistogram,
+    /// Frames whose pose was valid.
+    pub valid_poses: u64,
+}
+
+/// Runs `frames` frames of `config`'s scenario in process and times each operation.
+pub fn measure(config: &Config, frames: u64) -> Result<ComputeTimes, String> {
+    let mut t = ComputeTimes::default();
+    let mut plant = Plant::new(
+        &config.plant,
+        config.scenario.start.to_pose(),
+        config.scenario.seed,
+    );
+    let mut controller = Controller::new(config);
+    let mut camera = SyntheticCamera::new(config);
+    let mut estimator = PoseEstimator::new(config).map_err(|e| e.to_string())?;
+    let intrinsics = config.camera.intrinsics();
+    let (w, h) = (intrinsics.width_px, intrinsics.height_px);
+    let mut pixels = vec![0u8; w as usize * h as usize];
+    let period_ns = config.camera.period_ns();
+    for frame in 0..frames {
+        let t_ns = frame * period_ns;
+        let steps_before = plant.state().seq;
+        let t0 = Instant::now();
+        plant.advance_to(t_ns);
+        let steps = plant.state().seq - steps_before;
+        if let Some(per_step_ns) = (t0.elapsed().as_nanos() as u64).checked_div(steps) {
+            t.plant_step.record_ns(per_step_ns);
+        }
+        let state = plant.state();
+        let request = FrameRequest {
+            seq: frame,
+            capture_time_ns: t_ns,
+            pose: state.pose,
+            motion: RobotMotion {
+                v_mps: state.v_mps,
+                omega_radps: state.omega_radps,
+            },
+        };
+        let t0 = Instant::now();
+        let rendered = camera
+            .render_into(&request, &mut pixels, w)
+            .map_err(|e| e.to_string())?;
+        t.render_frame.record_ns(t0.elapsed().as_nanos() as u64);
+        let t0 = Instant::now();
+        let pose = estimator.estimate(&pixels, &rendered.header);
+        t.detect_and_pose.record_ns(t0.elapsed().as_nanos() as u64);
+        t.valid_poses += u64::from(pose.valid);
+        let input = ControllerInput::from_pose_estimate(&pose, &intrinsics);
+        let time_s = t_ns as f64 * 1e-9;
+        let t0 = Instant::now();
+        let out = controller.update(&input, time_s);
+        t.controller_step.record_ns(t0.elapsed().as_nanos() as u64);
+        plant.apply_command(out.v_mps, out.omega_radps, t_ns);
+        estimator.on_command(out.v_mps, out.omega_radps, t_ns);
+    }
+    for _ in 0..frames.max(100) {
+        let t0 = Instant::now();
+        let mut acc = 0u64;
+        for _ in 0..1_000 {
+            acc = acc.wrapping_add(keepsight_ipc::monotonic_ns());
+        }
+        std::hint::black_box(acc);
+        t.clock_read
+            .record_ns(t0.elapsed().as_nanos() as u64 / 1_000);
+    }
+    Ok(t)
+}
+
+/// The compute measurements.
+pub fn measurements(t: &ComputeTimes, image: &str) -> Vec<Measurement> {
+    let ops: [(&str, &NsHistogram, &str); 5] = [
+        (
+            "render_frame",
+            &t.render_frame,
+            "synthetic camera: render one Gray8 frame (background, noise, LED spots)",
+        ),
+        (
+            "detect_and_pose",
+            &t.detect_and_pose,
+            "pose estimator: LED detection, centroids, homography/IPPE pose, EKF on one frame",
+        ),
+        (
+            "controller_step",
+            &t.controller_step,
+            "controller: one update from a pose",
+        ),
+        (
+            "plant_step",
+            &t.plant_step,
+            "plant: one integration step (mean over the steps between two frames)",
+        ),
+        (
+            "clock_read",
+            &t.clock_read,
+            "one CLOCK_MONOTONIC read (mean over 1,000): the cost of a stamp",
+        ),
+    ];
+    ops.into_iter()
+        .filter_map(|(op, hist, description)| {
+            hist.stats().map(|stats| {
+                Measurement::distribution(
+                    ids::compute(op),
+                    Part::Compute,
+                    "ns",
+                    description,
+                    Params {
+                        op: Some(op.into()),
+                        image: Some(image.to_owned()),
+                        ..Params::default()
+                    },
+                    stats,
+                )
+            })
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn times_every_operation_of_a_few_frames() {
+        let config =
+            keepsight_config::parse("paper.toml", crate::bench::pipeline::PAPER_CONFIG, &[])
+                .unwrap();
+        let t = measure(&config, 5).unwrap();
+        assert_eq!(t.detect_and_pose.count(), 5);
+        assert_eq!(t.plant_step.count(), 4);
+        let m = measurements(&t, "640x480");
+        assert_eq!(m.len(), ids::COMPUTE_OPS.len());
+        assert!(m.iter().all(|x| x.is_complete()));
+    }
+}

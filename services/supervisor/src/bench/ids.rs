@@ -1,0 +1,78 @@
+//! Measurement ids of `bench.json` (documented in `docs/benchmarks.md`).
+
+use crate::bench::transport::{TransportKind, WakeMode};
+
+/// Pipeline hops, as in `summary.json`'s `latency`.
+pub const HOPS: [&str; 4] = [
+    "capture_to_pose",
+    "pose_to_command",
+    "capture_to_command",
+    "command_to_applied",
+];
+
+/// Pipeline frame counters (scalars, unit `frames`).
+pub const FRAME_COUNTERS: [&str; 3] = [
+    "frames_captured",
+    "frames_without_pose",
+    "frames_without_command",
+];
+
+/// Compute operations (distributions, unit `ns`).
+pub const COMPUTE_OPS: [&str; 5] = [
+    "render_frame",
+    "detect_and_pose",
+    "controller_step",
+    "plant_step",
+    "clock_read",
+];
+
+/// `transport/<transport>/<wake>/<bytes>/latency`: one-way latency, ns.
+pub fn transport_latency(t: TransportKind, w: WakeMode, payload_bytes: usize) -> String {
+    format!(
+        "transport/{}/{}/{payload_bytes}/latency",
+        t.name(),
+        w.name()
+    )
+}
+
+/// `transport/<transport>/<wake>/<bytes>/rate`: messages per second.
+pub fn transport_rate(t: TransportKind, w: WakeMode, payload_bytes: usize) -> String {
+    format!("transport/{}/{}/{payload_bytes}/rate", t.name(), w.name())
+}
+
+/// `pipeline/<fps>fps/<hop>`: hop latency, ns.
+pub fn pipeline_hop(fps: f64, hop: &str) -> String {
+    format!("pipeline/{fps}fps/{hop}")
+}
+
+/// `pipeline/<fps>fps/<counter>`: a frame counter or rate.
+pub fn pipeline_scalar(fps: f64, name: &str) -> String {
+    format!("pipeline/{fps}fps/{name}")
+}
+
+/// `compute/<op>`: time per operation, ns.
+pub fn compute(op: &str) -> String {
+    format!("compute/{op}")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ids_read_as_documented() {
+        assert_eq!(
+            transport_latency(TransportKind::ZeroCopy, WakeMode::Busy, 64),
+            "transport/zero-copy/busy/64/latency"
+        );
+        assert_eq!(
+            pipeline_hop(30.0, "capture_to_command"),
+            "pipeline/30fps/capture_to_command"
+        );
+        assert_eq!(
+            pipeline_scalar(120.0, "achieved_fps"),
+            "pipeline/120fps/achieved_fps"
+        );
+        assert_eq!(compute("plant_step"), "compute/plant_step");
+    }
+}

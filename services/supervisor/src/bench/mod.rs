@@ -1,0 +1,342 @@
+//! `keepsight bench [--out DIR] [--quick]`: the latency benchmark, all parts in one
+//! invocation on one machine:
+//!
+//! - [`transport`]: publisher process → subscriber process, iceoryx2 zero-copy against a
+//!   serializing, copying Unix-socket transport, five payload sizes, event wake-up and busy
+//!   polling, pinned to cores 0 and 1;
+//! - [`pipeline`]: the real five-process closed loop in realtime at 30 and 120 fps;
+//! - [`compute`]: detection + pose, rendering, controller and plant steps per operation.
+//!
+//! Before each part the machine's other load is sampled ([`sysload`]); the machine is
+//! described ([`machine`]). Outputs: `bench.json` ([`model`]), `BENCH.md` ([`markdown`]),
+//! `latency.svg` ([`svg`]). Targets are evaluated and reported ([`targets`]), never asserted.
+
+pub mod affinity;
+pub mod compute;
+pub mod ids;
+pub mod machine;
+pub mod markdown;
+pub mod model;
+pub mod observer;
+pub mod pipeline;
+pub mod stats;
+pub mod svg;
+pub mod sysload;
+pub mod targets;
+pub mod transport;
+
+use machine::Machine;
+use model::{BenchFile, Pinning, SCHEMA};
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+use transport::{Budget, Case, CaseOutcome, TransportEnv};
+
+/// What `keepsight bench` was asked to do.
+#[derive(Debug, Clone)]
+pub struct BenchOptions {
+    /// Output directory.
+    pub out_dir: PathBuf,
+    /// Fewer samples and shorter runs (under a minute).
+    pub quick: bool,
+    /// Scenario config of the pipeline part (default: the paper scenario built in).
+    pub config: Option<PathBuf>,
+    /// The `keepsight` executable (spawned for the transport peers and the pipeline runs).
+    pub exe: PathBuf,
+    /// The command line, for the report.
+    pub command: String,
+}
+
+/// Why the bench failed.
+#[derive(Debug, thiserror::Error)]
+pub enum BenchError {
+    /// Bad input (exit 2).
+    #[error(transparent)]
+    BadInput(#[from] keepsight_config::ConfigError),
+    /// An output could not be written.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file or directory.
+        path: String,
+        /// The error.
+        source: std::io::Error,
+    },
+    /// A figure could not be drawn.
+    #[error(transparent)]
+    Plot(#[from] crate::plot::PlotError),
+    /// Outputs were written, but some measurements are missing (see the warnings).
+    #[error("incomplete: {}", .0.join("; "))]
+    Incomplete(Vec<String>),
+}
+
+fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> BenchError + '_ {
+    move |source| BenchError::Io {
+        path: path.display().to_string(),
+        source,
+    }
+}
+
+/// Durations and sample counts of a full or quick bench.
+#[derive(Debug, Clone, Copy)]
+pub struct Plan {
+    /// Per transport case.
+    pub budget: Budget,
+    /// Frame rates of the pipeline part, Hz.
+    pub pipeline_fps: [f64; 2],
+    /// Scenario duration of each pipeline run, s.
+    pub pipeline_duration_s: f64,
+    /// Frames of the compute part.
+    pub compute_frames: u64,
+    /// Load sampling window before each part.
+    pub load_window: Duration,
+}
+
+impl Plan {
+    /// The plan for `quick` or the full bench.
+    pub fn new(quick: bool) -> Self {
+        Plan {
+            budget: if quick {
+                Budget::quick()
+            } else {
+                Budget::full()
+            },
+            pipeline_fps: [30.0, 120.0],
+            pipeline_duration_s: if quick { 3.0 } else { 10.0 },
+            compute_frames: if quick { 60 } else { 600 },
+            load_window: Duration::from_millis(500),
+        }
+    }
+}
+
+/// Runs the bench and writes `bench.json`, `BENCH.md` and `latency.svg` into the output
+/// directory; `progress` gets one line per step.
+pub fn run(opts: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchFile, BenchError> {
+    let wall = Instant::now();
+    let started_unix_s = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    let plan = Plan::new(opts.quick);
+    let out = &opts.out_dir;
+    std::fs::create_dir_all(out).map_err(io_err(out))?;
+    let config_path = match &opts.config {
+        Some(p) => p.clone(),
+        None => pipeline::write_paper_config(&out.join("pipeline")).map_err(io_err(out))?,
+    };
+    let config = keepsight_config::load(&config_path, &[])?;
+    let image = format!("{}x{}", config.camera.width_px, config.camera.height_px);
+    let machine = Machine::detect();
+    progress(&format!("machine: {}", machine.one_line()));
+    // Short paths: iceoryx2's event sockets live under the namespace root, and Unix socket
+    // paths are limited to 107 bytes.
+    let base = PathBuf::from(format!("/tmp/ksb{}", std::process::id()));
+    let transport_base = PathBuf::from(format!("/tmp/ksb{}t", std::process::id()));
+
+    let mut bench = BenchFile {
+        schema: SCHEMA.into(),
+        quick: opts.quick,
+        started_unix_s,
+        duration_s: 0.0,
+        machine,
+        load: Vec::new(),
+        pinning: Pinning::default(),
+        measurements: Vec::new(),
+        targets: Vec::new(),
+        comparisons: Vec::new(),
+        warnings: Vec::new(),
+    };
+    let sample_load = |bench: &mut BenchFile, part: &str| {
+        progress(&format!(
+            "checking the machine's load before the {part} part ..."
+        ));
+        let s = sysload::sample(part, plan.load_window, bench.machine.logical_cpus);
+        if let Some(w) = &s.warning {
+            progress(&format!("WARNING: {w}"));
+            bench.warnings.push(w.clone());
+        }
+        bench.load.push(s);
+    };
+
+    sample_load(&mut bench, "transport");
+    let env = TransportEnv {
+        exe: opts.exe.clone(),
+        base: transport_base.clone(),
+        subscriber_core: None,
+        budget: plan.budget,
+    };
+    std::fs::create_dir_all(&env.base).map_err(io_err(&env.base))?;
+    let outcomes = run_transport(&mut bench, env, progress);
+    bench
+        .measurements
+        .extend(transport::results::measurements(&outcomes));
+
+    sample_load(&mut bench, "pipeline");
+    for fps in plan.pipeline_fps {
+        let req = pipeline::PipelineRequest {
+            exe: opts.exe.clone(),
+            config: config_path.clone(),
+            fps,
+            duration_s: plan.pipeline_duration_s,
+            out_dir: out.join("pipeline").join(format!("{fps}fps")),
+            ipc_base: base.clone(),
+        };
+        progress(&format!(
+            "pipeline {fps} fps: `keepsight run` in realtime for {} s ...",
+            plan.pipeline_duration_s
+        ));
+        match pipeline::run(&req, &image, progress) {
+            Ok(o) => {
+                progress(&format!(
+                    "pipeline {fps} fps: {} frames, {} without pose; stop: {}",
+                    o.frames.captured,
+                    o.frames.captured.saturating_sub(o.frames.with_pose),
+                    o.summary.stop_reason
+                ));
+                bench.measurements.extend(pipeline::measurements(&o));
+            }
+            Err(e) => bench.warnings.push(e.to_string()),
+        }
+    }
+
+    sample_load(&mut bench, "compute");
+    progress(&format!(
+        "compute: {} frames in process ...",
+        plan.compute_frames
+    ));
+    match compute::measure(&config, plan.compute_frames) {
+        Ok(t) => bench.measurements.extend(compute::measurements(&t, &image)),
+        Err(e) => bench.warnings.push(format!("compute: {e}")),
+    }
+    let _ = std::fs::remove_dir_all(&base);
+    let _ = std::fs::remove_dir_all(&transport_base);
+
+    bench.targets = targets::evaluate(&bench);
+    bench.comparisons = targets::compare_with_iceoryx2(&bench);
+    bench.duration_s = wall.elapsed().as_secs_f64();
+    let missing = missing_measurements(&bench);
+    bench
+        .warnings
+        .extend(missing.iter().map(|id| format!("missing measurement {id}")));
+    write_outputs(out, &bench, &opts.command)?;
+    if missing.is_empty() {
+        Ok(bench)
+    } else {
+        Err(BenchError::Incomplete(missing))
+    }
+}
+
+/// Pins this thread to core 0 and the subscribers to core 1 (when there are two cores),
+/// runs every case and restores the thread's CPU mask.
+fn run_transport(
+    bench: &mut BenchFile,
+    mut env: TransportEnv,
+    progress: &dyn Fn(&str),
+) -> Vec<CaseOutcome> {
+    let saved = affinity::current();
+    let mut pinning = Pinning::default();
+    if bench.machine.logical_cpus >= 2 {
+        pinning.publisher_core = Some(0);
+        pinning.subscriber_core = Some(1);
+        env.subscriber_core = Some(1);
+        match affinity::pin_to(0) {
+            Ok(()) => pinning.publisher_pinned = true,
+            Err(e) => pinning.note = format!("publisher pinning failed: {e}"),
+        }
+    } else {
+        pinning.note = "one logical CPU: both processes share it, not pinned".into();
+    }
+    let cases = Case::all();
+    let mut outcomes = Vec::new();
+    let mut subscribers_pinned = true;
+    for (i, case) in cases.iter().enumerate() {
+        progress(&format!(
+            "transport [{}/{}] {} ...",
+            i + 1,
+            cases.len(),
+            case.label()
+        ));
+        match transport::run_case(&env, *case, i) {
+            Ok(o) => {
+                subscribers_pinned &= o.peer.pinned_core.is_some();
+                if let Some(e) = &o.peer.pin_error {
+                    pinning.note = format!("subscriber pinning failed: {e}");
+                }
+                if o.peer.corrupt > 0 || o.resends > 0 {
+                    bench.warnings.push(format!(
+                        "{}: {} corrupt messages, {} resends",
+                        case.label(),
+                        o.peer.corrupt,
+                        o.resends
+                    ));
+                }
+                if let Some(s) = o.peer.latency_ns {
+                    progress(&format!(
+                        "transport [{}/{}] {}: p50 {} µs, p99 {} µs, {} samples",
+                        i + 1,
+                        cases.len(),
+                        case.label(),
+                        markdown::us(s.p50),
+                        markdown::us(s.p99),
+                        s.count
+                    ));
+                }
+                outcomes.push(o);
+            }
+            Err(e) => bench.warnings.push(format!("{}: {e}", case.label())),
+        }
+    }
+    pinning.subscriber_pinned = env.subscriber_core.is_some() && subscribers_pinned;
+    if let Some(mask) = saved
+        && let Err(e) = affinity::restore(&mask)
+    {
+        bench
+            .warnings
+            .push(format!("could not restore the CPU mask: {e}"));
+    }
+    bench.pinning = pinning;
+    outcomes
+}
+
+/// Every measurement id a complete run has.
+pub fn expected_ids() -> Vec<String> {
+    let mut v = Vec::new();
+    for case in Case::all() {
+        v.push(ids::transport_latency(
+            case.transport,
+            case.wake,
+            case.payload_bytes,
+        ));
+        v.push(ids::transport_rate(
+            case.transport,
+            case.wake,
+            case.payload_bytes,
+        ));
+    }
+    for fps in Plan::new(true).pipeline_fps {
+        for hop in ids::HOPS {
+            v.push(ids::pipeline_hop(fps, hop));
+        }
+        for c in ids::FRAME_COUNTERS {
+            v.push(ids::pipeline_scalar(fps, c));
+        }
+        v.push(ids::pipeline_scalar(fps, "achieved_fps"));
+    }
+    v.extend(ids::COMPUTE_OPS.iter().map(|op| ids::compute(op)));
+    v
+}
+
+/// Expected measurements that are absent or incomplete.
+pub fn missing_measurements(b: &BenchFile) -> Vec<String> {
+    expected_ids()
+        .into_iter()
+        .filter(|id| !b.get(id).is_some_and(|m| m.is_complete()))
+        .collect()
+}
+
+fn write_outputs(out: &Path, bench: &BenchFile, command: &str) -> Result<(), BenchError> {
+    let json = out.join("bench.json");
+    let text = serde_json::to_string_pretty(bench).expect("bench model serializes");
+    std::fs::write(&json, text + "\n").map_err(io_err(&json))?;
+    let md = out.join("BENCH.md");
+    std::fs::write(&md, markdown::render(bench, command)).map_err(io_err(&md))?;
+    svg::draw(&out.join("latency.svg"), bench)?;
+    Ok(())
+}

@@ -1,0 +1,350 @@
+//! Pipeline part: the real closed loop (`keepsight run`, five processes) in realtime at a
+//! given frame rate for a fixed duration, from a start that does not converge within it.
+//! Latency per hop comes from the run's own `summary.json` (HDR histograms of the stamps
+//! every message carries); frames dropped come from the observer.
+
+use crate::bench::ids;
+use crate::bench::model::{Measurement, Params, Part};
+use crate::bench::observer::{self, FrameCounts};
+use crate::bench::stats::Stats;
+use serde::Deserialize;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+/// One pipeline run to make.
+#[derive(Debug, Clone)]
+pub struct PipelineRequest {
+    /// The `keepsight` executable.
+    pub exe: PathBuf,
+    /// Scenario config (the paper's; its start does not converge within the duration).
+    pub config: PathBuf,
+    /// Camera frame rate, Hz.
+    pub fps: f64,
+    /// Scenario duration (`scenario.time_limit_s`), seconds.
+    pub duration_s: f64,
+    /// The run directory is written to `out_dir/run`, its output to `out_dir/run.log`.
+    pub out_dir: PathBuf,
+    /// Short directory for the run's namespace (`KEEPSIGHT_IPC_DIR`), emptied first.
+    pub ipc_base: PathBuf,
+}
+
+impl PipelineRequest {
+    /// The `--set` overrides of the run.
+    pub fn overrides(&self) -> Vec<String> {
+        vec![
+            "scenario.timing=\"realtime\"".into(),
+            format!("camera.fps={:?}", self.fps),
+            format!("scenario.time_limit_s={:?}", self.duration_s),
+        ]
+    }
+}
+
+/// One hop of `summary.json`'s `latency` (milliseconds).
+#[derive(Debug, Clone, Copy, Deserialize)]
+pub struct HopSummary {
+    /// Samples.
+    pub count: u64,
+    /// Median, ms.
+    pub p50_ms: f64,
+    /// 99th percentile, ms.
+    pub p99_ms: f64,
+    /// 99.9th percentile, ms.
+    pub p99_9_ms: f64,
+    /// Largest sample, ms.
+    pub max_ms: f64,
+}
+
+impl HopSummary {
+    /// As bench statistics in nanoseconds.
+    pub fn to_stats_ns(&self) -> Stats {
+        Stats {
+            count: self.count,
+            min: None,
+            p50: self.p50_ms,
+            p90: None,
+            p99: self.p99_ms,
+            p99_9: self.p99_9_ms,
+            max: self.max_ms,
+            mean: None,
+        }
+        .scaled(1e6)
+    }
+}
+
+/// The parts of `summary.json` the bench reads.
+#[derive(Debug, Clone, Deserialize)]
+pub struct RunSummary {
+    /// Per-hop latency.
+    pub latency: BTreeMap<String, Option<HopSummary>>,
+    /// Why the run ended.
+    pub stop_reason: String,
+    /// Scenario time, s.
+    pub sim_time_s: f64,
+    /// Poses the supervisor received.
+    pub poses_received: u64,
+    /// Commands the supervisor received.
+    pub commands_received: u64,
+}
+
+/// The outcome of one pipeline run.
+#[derive(Debug, Clone)]
+pub struct PipelineOutcome {
+    /// Frame rate asked for, Hz.
+    pub fps: f64,
+    /// Image size, e.g. `640x480`.
+    pub image: String,
+    /// The run's summary.
+    pub summary: RunSummary,
+    /// Frames counted by the observer.
+    pub frames: FrameCounts,
+}
+
+/// A pipeline run failed.
+#[derive(Debug, thiserror::Error)]
+#[error("pipeline at {fps} fps: {reason}")]
+pub struct PipelineError {
+    /// Frame rate of the run.
+    pub fps: f64,
+    /// What went wrong.
+    pub reason: String,
+}
+
+/// Runs `keepsight run` as asked, observing it; `progress` gets a line every second.
+pub fn run(
+    req: &PipelineRequest,
+    image: &str,
+    progress: &dyn Fn(&str),
+) -> Result<PipelineOutcome, PipelineError> {
+    let fail = |reason: String| PipelineError {
+        fps: req.fps,
+        reason,
+    };
+    std::fs::create_dir_all(&req.out_dir).map_err(|e| fail(format!("create output: {e}")))?;
+    // The observer joins the only namespace that appears under the base.
+    let _ = std::fs::remove_dir_all(&req.ipc_base);
+    std::fs::create_dir_all(&req.ipc_base).map_err(|e| fail(format!("create ipc dir: {e}")))?;
+    let run_dir = req.out_dir.join("run");
+    let log_path = req.out_dir.join("run.log");
+    let log = std::fs::File::create(&log_path).map_err(|e| fail(format!("create log: {e}")))?;
+    let log2 = log.try_clone().map_err(|e| fail(format!("log: {e}")))?;
+    let mut cmd = Command::new(&req.exe);
+    cmd.arg("run").arg(&req.config).arg("--out").arg(&run_dir);
+    for o in req.overrides() {
+        cmd.arg("--set").arg(o);
+    }
+    cmd.env(keepsight_ipc::IPC_BASE_ENV, &req.ipc_base)
+        .stdin(Stdio::null())
+        .stdout(Stdio::from(log))
+        .stderr(Stdio::from(log2));
+    let stop = AtomicBool::new(false);
+    let window = Duration::from_secs_f64((req.duration_s - 0.6).max(0.3));
+    let started = Instant::now();
+    let (status, counted) = std::thread::scope(|scope| {
+        let observer = scope.spawn(|| observer::observe(&req.ipc_base, window, &stop));
+        let status = wait_child(&mut cmd, req, started, progress);
+        stop.store(true, Ordering::Relaxed);
+        let counted = observer.join().expect("observer thread does not panic");
+        (status, counted)
+    });
+    let code = status.map_err(fail)?;
+    let text = std::fs::read_to_string(run_dir.join("summary.json")).map_err(|e| {
+        fail(format!(
+            "`keepsight run` exited with {code:?} and wrote no summary.json ({e}); see {}",
+            log_path.display()
+        ))
+    })?;
+    let summary: RunSummary =
+        serde_json::from_str(&text).map_err(|e| fail(format!("summary.json: {e}")))?;
+    let frames = counted.map_err(|e| fail(format!("frame observer: {e}")))?;
+    Ok(PipelineOutcome {
+        fps: req.fps,
+        image: image.to_owned(),
+        summary,
+        frames,
+    })
+}
+
+fn wait_child(
+    cmd: &mut Command,
+    req: &PipelineRequest,
+    started: Instant,
+    progress: &dyn Fn(&str),
+) -> Result<Option<i32>, String> {
+    let mut child = cmd
+        .spawn()
+        .map_err(|e| format!("start keepsight run: {e}"))?;
+    let limit = Duration::from_secs_f64(req.duration_s + 60.0);
+    let mut last_note = Instant::now();
+    loop {
+        match child.try_wait() {
+            Ok(Some(s)) => return Ok(s.code()),
+            Ok(None) => {}
+            Err(e) => return Err(format!("wait for keepsight run: {e}")),
+        }
+        if started.elapsed() > limit {
+            let _ = child.kill();
+            let _ = child.wait();
+            return Err(format!("`keepsight run` did not end within {limit:?}"));
+        }
+        if last_note.elapsed() >= Duration::from_secs(1) {
+            last_note = Instant::now();
+            progress(&format!(
+                "pipeline {} fps: {:.0} s of {:.0} s (+ start-up)",
+                req.fps,
+                started.elapsed().as_secs_f64(),
+                req.duration_s
+            ));
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// The measurements of one pipeline run.
+pub fn measurements(o: &PipelineOutcome) -> Vec<Measurement> {
+    let params = |hop: Option<&str>| Params {
+        fps: Some(o.fps),
+        hop: hop.map(str::to_owned),
+        image: Some(o.image.clone()),
+        ..Params::default()
+    };
+    let mut v = Vec::new();
+    for hop in ids::HOPS {
+        if let Some(Some(h)) = o.summary.latency.get(hop) {
+            v.push(Measurement::distribution(
+                ids::pipeline_hop(o.fps, hop),
+                Part::Pipeline,
+                "ns",
+                hop_description(hop),
+                params(Some(hop)),
+                h.to_stats_ns(),
+            ));
+        }
+    }
+    let f = &o.frames;
+    let scalars = [
+        (
+            "frames_captured",
+            "frames",
+            "frames the camera published in the observation window",
+            f.captured as f64,
+        ),
+        (
+            "frames_without_pose",
+            "frames",
+            "captured frames the pose estimator published no pose for (dropped: it takes the latest frame only)",
+            f.captured.saturating_sub(f.with_pose) as f64,
+        ),
+        (
+            "frames_without_command",
+            "frames",
+            "captured frames no command was computed from",
+            f.captured.saturating_sub(f.with_command) as f64,
+        ),
+        (
+            "achieved_fps",
+            "frames/s",
+            "frames captured per second over the observation window",
+            if f.window_s > 0.0 {
+                f.captured as f64 / f.window_s
+            } else {
+                f64::NAN
+            },
+        ),
+    ];
+    for (name, unit, description, value) in scalars {
+        v.push(Measurement::scalar(
+            ids::pipeline_scalar(o.fps, name),
+            Part::Pipeline,
+            unit,
+            description,
+            params(None),
+            value,
+        ));
+    }
+    v
+}
+
+fn hop_description(hop: &str) -> &'static str {
+    match hop {
+        "capture_to_pose" => {
+            "capture stamp to pose published: camera render + zero-copy frame hop + detection + pose"
+        }
+        "pose_to_command" => "pose published to command published: transport + controller",
+        "capture_to_command" => "capture stamp to command published (end to end)",
+        _ => "command published to first applied by the plant (plant steps at 1 kHz)",
+    }
+}
+
+/// The config text written next to the bench output when no `--config` is given: the
+/// paper scenario this binary was built with.
+pub const PAPER_CONFIG: &str = include_str!("../../../../configs/paper.toml");
+
+/// Writes [`PAPER_CONFIG`] to `dir/paper.toml` and returns the path.
+pub fn write_paper_config(dir: &Path) -> std::io::Result<PathBuf> {
+    std::fs::create_dir_all(dir)?;
+    let path = dir.join("paper.toml");
+    std::fs::write(&path, PAPER_CONFIG)?;
+    Ok(path)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn reads_the_run_summary_and_converts_ms_to_ns() {
+        let text = r#"{"converged": false, "stop_reason": "time-limit", "sim_time_s": 3.0,
+            "poses_received": 88, "commands_received": 90,
+            "latency": {"capture_to_pose": {"count": 88, "p50_ms": 0.5, "p99_ms": 1.0, "p99_9_ms": 1.5, "max_ms": 2.0},
+                        "pose_to_command": null}}"#;
+        let summary: RunSummary = serde_json::from_str(text).unwrap();
+        let o = PipelineOutcome {
+            fps: 30.0,
+            image: "640x480".into(),
+            summary,
+            frames: FrameCounts {
+                captured: 90,
+                with_pose: 88,
+                with_command: 87,
+                window_s: 3.0,
+            },
+        };
+        let m = measurements(&o);
+        let hop = m
+            .iter()
+            .find(|m| m.id == "pipeline/30fps/capture_to_pose")
+            .unwrap();
+        assert_eq!(hop.stats.unwrap().p50, 500_000.0);
+        assert!(m.iter().all(|x| x.id != "pipeline/30fps/pose_to_command"));
+        let dropped = m
+            .iter()
+            .find(|m| m.id == "pipeline/30fps/frames_without_pose")
+            .unwrap();
+        assert_eq!(dropped.value, Some(2.0));
+        assert!(m.iter().all(|x| x.is_complete()));
+        assert!(PAPER_CONFIG.contains("[scenario]"));
+    }
+
+    #[test]
+    fn overrides_are_toml_values() {
+        let r = PipelineRequest {
+            exe: "k".into(),
+            config: "c".into(),
+            fps: 120.0,
+            duration_s: 3.0,
+            out_dir: "o".into(),
+            ipc_base: "i".into(),
+        };
+        assert_eq!(
+            r.overrides(),
+            [
+                "scenario.timing=\"realtime\"",
+                "camera.fps=120.0",
+                "scenario.time_limit_s=3.0"
+            ]
+        );
+    }
+}

@@ -1,0 +1,110 @@
+//! The issue's targets and the comparison with iceoryx2's published numbers, evaluated on
+//! the measurements of one run (never asserted anywhere: they are reported).
+
+use crate::bench::ids;
+use crate::bench::model::{BenchFile, Comparison, Target};
+use crate::bench::transport::{PAYLOADS, TransportKind, WakeMode};
+
+const SMALLEST: usize = PAYLOADS[0].1;
+const LARGEST: usize = PAYLOADS[4].1;
+/// Payloads at and above 900 KB.
+const LARGE: [usize; 2] = [PAYLOADS[3].1, PAYLOADS[4].1];
+
+fn p50(b: &BenchFile, t: TransportKind, w: WakeMode, bytes: usize) -> Option<f64> {
+    b.stats(&ids::transport_latency(t, w, bytes)).map(|s| s.p50)
+}
+
+fn ratio(a: Option<f64>, b: Option<f64>) -> Option<f64> {
+    match (a, b) {
+        (Some(a), Some(b)) if b > 0.0 => Some(a / b),
+        _ => None,
+    }
+}
+
+/// Evaluates every target on `b`'s measurements.
+pub fn evaluate(b: &BenchFile) -> Vec<Target> {
+    let mut v = Vec::new();
+    for w in WakeMode::ALL {
+        let zc = |bytes| p50(b, TransportKind::ZeroCopy, w, bytes);
+        v.push(Target::evaluate(
+            &format!("zero-copy-flat-{}", w.name()),
+            format!(
+                "zero-copy p50 at 2.7 MB / p50 at 64 B, {} wake-up: within 2x (flat in size)",
+                w.name()
+            ),
+            ratio(zc(LARGEST), zc(SMALLEST)),
+            "ratio",
+            "<=",
+            2.0,
+        ));
+        for bytes in LARGE {
+            let sock = p50(b, TransportKind::Socket, w, bytes);
+            v.push(Target::evaluate(
+                &format!("zero-copy-speedup-{}-{bytes}", w.name()),
+                format!(
+                    "socket p50 / zero-copy p50 at {bytes} B, {} wake-up: at least 20x",
+                    w.name()
+                ),
+                ratio(sock, zc(bytes)),
+                "ratio",
+                ">=",
+                20.0,
+            ));
+        }
+    }
+    v.push(Target::evaluate(
+        "end-to-end-p99-30fps",
+        "capture -> command p99 at 640x480, 30 fps, realtime closed loop: at most 2 ms".into(),
+        b.stats(&ids::pipeline_hop(30.0, "capture_to_command"))
+            .map(|s| s.p99),
+        "ns",
+        "<=",
+        2_000_000.0,
+    ));
+    v
+}
+
+/// The zero-copy hop of this run against iceoryx2's published latency.
+pub fn compare_with_iceoryx2(b: &BenchFile) -> Vec<Comparison> {
+    let refs = [
+        (
+            "iceoryx2-busy-poll-same-core",
+            "iceoryx2 README benchmark: two busy-polling threads in one process, same core (HT), payload not written, round trip / 2; i7-13700H",
+            95.0,
+            WakeMode::Busy,
+        ),
+        (
+            "iceoryx2-busy-poll-cross-core",
+            "iceoryx2 architecture comparison: same benchmark, threads on different cores; i7-13700H",
+            326.0,
+            WakeMode::Busy,
+        ),
+        (
+            "iceoryx2-busy-poll-2core-vm",
+            "iceoryx2 pub-sub benchmark (--bench-ipc, 8 KB) rebuilt on a 2-core Xeon VM like this one (reference notes)",
+            440.0,
+            WakeMode::Busy,
+        ),
+        (
+            "iceoryx2-event-2core-vm",
+            "iceoryx2 event benchmark (listener blocking_wait, one-way) on a 2-core Xeon VM (reference notes)",
+            37_000.0,
+            WakeMode::Event,
+        ),
+    ];
+    refs.into_iter()
+        .map(|(id, published, published_ns, wake)| {
+            let measured_id = ids::transport_latency(TransportKind::ZeroCopy, wake, SMALLEST);
+            let measured_ns = b.stats(&measured_id).map(|s| s.p50);
+            Comparison {
+                id: id.into(),
+                published: published.into(),
+                published_ns,
+                source: "shared/reference/iceoryx2-0.10.md section 7 (iceoryx2 README, internal/plots/*.dat, benchmarks/)".into(),
+                measured_id,
+                measured_ns,
+                ratio: measured_ns.map(|m| m / published_ns),
+            }
+        })
+        .collect()
+}
