@@ -27,6 +27,10 @@ fn paper_scenario_converges_through_five_processes_in_lockstep() {
     let s = run.summary();
     assert_converged(&s);
     assert_eq!(s["estimator"], "vision");
+    // Lockstep: nothing skipped or lost on any recorded topic.
+    for topic in ["plant_states", "commands", "pose_frames"] {
+        assert_eq!(s["gaps"][topic], 0, "{topic}: {:#}", s["gaps"]);
+    }
     assert_eq!(s["timing"], "lockstep");
     assert!(s["frames"].as_u64().unwrap() > 300);
     assert!(run.trajectory().starts_with(TRAJECTORY_HEADER));

@@ -25,10 +25,13 @@ pub struct TopicQos {
 /// The settings of `topic`. Frames keep only the latest (buffer 1, no history);
 /// `control/command` admits one publisher.
 pub fn qos_for(topic: &str) -> TopicQos {
+    // Small messages: a deep queue, so an observer such as the recorder loses nothing even
+    // when a lockstep run produces thousands of frames per second and the observer is
+    // briefly descheduled (about 1 s of frames at 2 000 fps).
     let small = TopicQos {
         max_publishers: 2,
-        max_subscribers: 6,
-        subscriber_buffer: 16,
+        max_subscribers: 5,
+        subscriber_buffer: 2048,
         subscriber_borrowed: 2,
         history: 1,
         publisher_loans: 2,
@@ -46,10 +49,6 @@ pub fn qos_for(topic: &str) -> TopicQos {
         },
         topics::CONTROL_COMMAND => TopicQos {
             max_publishers: 1,
-            ..small
-        },
-        topics::PLANT_STATE => TopicQos {
-            subscriber_buffer: 256,
             ..small
         },
         _ => small,

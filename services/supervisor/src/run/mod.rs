@@ -97,6 +97,8 @@ struct Supervised {
     tracker: RestartTracker,
     /// CPU seconds of this service's processes, sampled when they are stopped.
     cpu_s: f64,
+    /// Consecutive liveness checks that did not find the service's node alive.
+    liveness_misses: u32,
 }
 
 /// A fault in flight.
@@ -211,6 +213,7 @@ fn supervise(
             restart_at: None,
             tracker: RestartTracker::new(kind.restart(config)),
             cpu_s: 0.0,
+            liveness_misses: 0,
         })
         .collect();
 
@@ -239,6 +242,7 @@ fn supervise(
     let mut last_state_wall = Instant::now();
     let mut stop: Option<StopReason> = None;
     let mut stall_warned = false;
+    let mut last_liveness = Instant::now();
     let file_source = config.camera.backend == keepsight_config::CameraBackend::File;
     let inputs = [
         WaitInput::new(&states),
@@ -296,6 +300,10 @@ fn supervise(
                 if silent > deadline * 5 && services.iter().all(|s| s.child.is_some()) {
                     stop = Some(StopReason::Stalled);
                 }
+                if last_liveness.elapsed() >= LIVENESS_PERIOD {
+                    last_liveness = Instant::now();
+                    check_node_liveness(ns, &mut services);
+                }
                 progress.show(&recorder, wall_start);
             }
             Wake::Deadline(_) | Wake::PublisherDied(_) => {}
@@ -322,6 +330,9 @@ fn supervise(
     let _ = poses.drain(|p| recorder.on_pose(p));
     let _ = status.drain(|s| recorder.on_status(s));
 
+    if recorder.gaps != recorder::Gaps::default() {
+        tracing::warn!(gaps = ?recorder.gaps, "sequence gaps in the recorded topics");
+    }
     let mut rows = recorder.rows(config);
     // End the record where the run logically ended, not where the supervisor noticed, so a
     // lockstep trajectory does not depend on wall-clock timing.
@@ -518,6 +529,33 @@ fn watch_children(
         }
     }
     None
+}
+
+/// How often the supervisor checks the services' iceoryx2 nodes.
+const LIVENESS_PERIOD: Duration = Duration::from_secs(1);
+
+/// A ready service whose process runs but whose iceoryx2 node is gone (or reported dead) on
+/// two checks in a row is hung or half-crashed: kill it, so its restart policy takes over.
+fn check_node_liveness(ns: &RunNamespace, services: &mut [Supervised]) {
+    let nodes = ns.nodes();
+    for s in services.iter_mut().filter(|s| s.ready) {
+        let Some(child) = &s.child else { continue };
+        let pid = child.id() as i32;
+        if nodes.iter().any(|n| n.alive && n.pid == Some(pid)) {
+            s.liveness_misses = 0;
+            continue;
+        }
+        s.liveness_misses += 1;
+        if s.liveness_misses >= 2 {
+            tracing::error!(
+                service = s.kind.name(),
+                pid,
+                "its iceoryx2 node is not alive; killing it"
+            );
+            process::signal(child, libc::SIGKILL);
+            s.liveness_misses = 0;
+        }
+    }
 }
 
 /// Stops every service, the plant first (reverse start order), noting their CPU time.

@@ -32,6 +32,35 @@ pub struct Recorder {
     pub poses_received: u64,
     /// Commands received.
     pub commands_received: u64,
+    /// Sequence gaps seen by the recorder, per topic (lost or skipped messages).
+    pub gaps: Gaps,
+    last_state_seq: Option<u64>,
+    last_command_seq: Option<u64>,
+    last_pose_frame: Option<u64>,
+}
+
+/// Messages missing from a topic's sequence numbers, as the recorder saw them.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct Gaps {
+    /// Plant states missing (lockstep: every state has the next seq; realtime states are
+    /// per plant step and may skip steps by design, so this counts only in lockstep).
+    pub plant_states: u64,
+    /// Commands missing (command seq increases by 1 per command of one controller process).
+    pub commands: u64,
+    /// Frames without a pose: frames the estimator skipped (latest-frame-only) or poses the
+    /// recorder lost.
+    pub pose_frames: u64,
+}
+
+/// Adds the gap between `last` and `seq` to `count` and remembers `seq` (a restart that
+/// resets the sequence is not a gap).
+fn track_gap(last: &mut Option<u64>, seq: u64, count: &mut u64) {
+    if let Some(prev) = *last
+        && seq > prev + 1
+    {
+        *count += seq - prev - 1;
+    }
+    *last = Some(seq);
 }
 
 impl Recorder {
@@ -62,6 +91,9 @@ impl Recorder {
     pub fn on_state(&mut self, s: &PlantState) {
         let t0 = *self.first_time_ns.get_or_insert(s.time_ns);
         self.latest_state = Some(*s);
+        if !self.realtime {
+            track_gap(&mut self.last_state_seq, s.seq, &mut self.gaps.plant_states);
+        }
         if self.realtime
             && s.applied_command_seq != u64::MAX
             && self.last_applied_seq != Some(s.applied_command_seq)
@@ -88,6 +120,7 @@ impl Recorder {
     pub fn on_command(&mut self, c: &VelocityCommand) {
         self.commands_received += 1;
         self.commands.insert(c.seq, *c);
+        track_gap(&mut self.last_command_seq, c.seq, &mut self.gaps.commands);
         if c.source_frame_seq == u64::MAX {
             return; // a hold without a fresh pose: not a pipeline latency
         }
@@ -104,6 +137,11 @@ impl Recorder {
     /// Records a pose.
     pub fn on_pose(&mut self, p: &PoseEstimate) {
         self.poses_received += 1;
+        track_gap(
+            &mut self.last_pose_frame,
+            p.frame_seq,
+            &mut self.gaps.pose_frames,
+        );
         if self.realtime {
             self.latency
                 .capture_to_pose

@@ -62,6 +62,8 @@ pub struct Summary {
     pub commands_received: u64,
     /// Per-hop latency (capture-based hops in realtime runs only).
     pub latency: PipelineLatencySummary,
+    /// Sequence gaps per topic (frames the estimator skipped, messages lost).
+    pub gaps: crate::run::recorder::Gaps,
     /// CPU use of each process over the run's wall time, percent of one core (the
     /// supervisor's includes its own start-up and report writing).
     pub cpu_percent_by_service: BTreeMap<String, f64>,
@@ -111,6 +113,7 @@ impl Summary {
             commands_received: recorder.commands_received,
             latency: recorder.latency.summary(),
             cpu_percent_by_service,
+            gaps: recorder.gaps,
         }
     }
 }
