@@ -18,6 +18,13 @@ pub struct LandmarkConfig {
 impl Default for LandmarkConfig {
     fn default() -> Self {
         LandmarkConfig {
+            // 0.4 m: at 640 px / 60 deg it spans 185 px at r* = 1.2 m and 92 px at 2 r*,
+            // enough for millimetre-level median pose error there (measured:
+            // `cargo run --release -p keepsight-pose-estimator --example accuracy`; the
+            // angle around the landmark is the weak direction, its error grows as d³ / L²),
+            // while half hfov - edge margin - atan((L/2)/r*) still leaves ~17.5 deg for the
+            // T-curves. Smaller squares lose the weak direction first (vision-and-control.md
+            // §2.8: 0.2 m at f = 300 px gives 4-17 cm).
             side_m: 0.4,
             led_cone_half_angle_deg: 85.0,
         }

@@ -101,3 +101,29 @@ fn the_plain_homography_meets_the_accuracy_targets() {
 fn ippe_square_meets_the_accuracy_targets() {
     check_targets(PoseMethod::IppeSquare, PoseFilter::None);
 }
+
+#[test]
+fn lens_distortion_is_rendered_and_removed_consistently() {
+    let mut config = Config::default();
+    config.camera.distortion = [-0.15, 0.03, 0.0005, -0.0005, 0.0];
+    let (mut camera, mut estimator) = pipeline(&config);
+    let spec = AnnulusSpec {
+        r_min_m: config.r_star_m(),
+        r_max_m: config.r_max_m(),
+        max_view_angle_rad: 70f64.to_radians(),
+        image_margin_px: 10.0,
+    };
+    let poses = annulus_poses(&spec, camera.intrinsics(), camera.landmark(), 60, 2000);
+    let mut errors = Vec::new();
+    for (seq, pose) in poses.into_iter().enumerate() {
+        estimator.reset();
+        let (_, est) = render_and_estimate(&mut camera, &mut estimator, pose, seq as u64);
+        assert!(est.valid, "frame {seq}: {}", est.reason);
+        errors.push(PoseError::of(&est.pose, &pose).position_m);
+    }
+    let (median, p95) = (quantile(&errors, 0.5), quantile(&errors, 0.95));
+    assert!(
+        median < 0.01 && p95 < 0.06,
+        "median {median:.4} m, p95 {p95:.4} m"
+    );
+}
