@@ -12,6 +12,10 @@ use keepsight_pose_estimator::GoalTeacher;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+/// Reads the next frame into a Gray8 buffer (argument: frame number); `None` at the end.
+type FrameSource =
+    Box<dyn FnMut(&mut [u8], u64) -> anyhow::Result<Option<keepsight_msgs::FrameHeader>>>;
+
 /// Arguments of `teach`.
 #[derive(Debug, Args)]
 pub struct TeachArgs {
@@ -50,9 +54,7 @@ pub fn run(args: &TeachArgs) -> Result<ExitCode, CliError> {
     let (w, h) = (config.camera.width_px, config.camera.height_px);
     let mut pixels = vec![0u8; w as usize * h as usize];
     let bad_source = |e: keepsight_camera::CameraError| CliError::BadInput(format!("{file}: {e}"));
-    let mut frames: Box<
-        dyn FnMut(&mut [u8], u64) -> anyhow::Result<Option<keepsight_msgs::FrameHeader>>,
-    > = match config.camera.backend {
+    let mut frames: FrameSource = match config.camera.backend {
         CameraBackend::Synthetic => {
             let mut camera = SyntheticCamera::new(&config);
             let pose = config
