@@ -79,7 +79,8 @@ impl PoseEstimator {
     }
 
     /// Estimates the pose from one Gray8 frame. Fills every field of the estimate except
-    /// `publish_time_ns`; `truth` is copied from the header. When the LEDs were found but the
+    /// `publish_time_ns`; `truth` is copied from the header; `reprojection_error_px` is that
+    /// of the published (with the EKF: filtered) pose. When the LEDs were found but the
     /// pose was not, `leds_px`, `u_left_px` and `u_right_px` are still filled (image
     /// features) while `valid` is false.
     pub fn estimate(&mut self, pixels: &[u8], header: &FrameHeader) -> PoseEstimate {
@@ -141,9 +142,16 @@ impl PoseEstimator {
         let phi = landmark_centre_px(&det.undistorted_px)
             .map(|c| bearing_of_column(&self.camera.intrinsics, c[0]))
             .unwrap_or_else(|| Polar::of(&pose).phi_rad);
-        let pose = match &mut self.ekf {
-            Some(ekf) => ekf.update(&polar_measurement(&pose, phi), header.capture_time_ns),
-            None => pose,
+        let (pose, reprojection) = match &mut self.ekf {
+            Some(ekf) => {
+                let filtered = ekf.update(&polar_measurement(&pose, phi), header.capture_time_ns);
+                let k = &self.camera.intrinsics;
+                (
+                    filtered,
+                    reprojection_rms_px(k, &self.landmark, &filtered, &det.leds_px),
+                )
+            }
+            None => (pose, reprojection),
         };
         let polar = Polar::of(&pose);
         out.valid = true;
