@@ -196,3 +196,88 @@ fn sweep_runs_the_vision_sensing_chain_in_process() {
         .count();
     assert!(converged >= 1, "{csv}");
 }
+
+#[test]
+fn teach_saves_goal_features_the_estimator_accepts() {
+    let dir = tempfile::tempdir().unwrap();
+    let features = dir.path().join("goal.json");
+    let paper = config_path("paper.toml");
+    let out = keepsight(&[
+        "teach",
+        paper.to_str().unwrap(),
+        "--frames",
+        "8",
+        "--out",
+        features.to_str().unwrap(),
+    ]);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let saved: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&features).unwrap()).unwrap();
+    // The goal is 1.2 m in front of the landmark plane.
+    let d_star = saved["d_star_m"].as_f64().unwrap();
+    assert!((d_star - 1.2).abs() < 0.01, "d* = {d_star}");
+    assert_eq!(saved["frames_averaged"], 8);
+    // A sweep whose estimator uses the taught features still converges.
+    let set = format!("estimator.goal_features_file=\"{}\"", features.display());
+    let starts = dir.path().join("starts.csv");
+    std::fs::write(&starts, "x,y,psi_deg\n-1.9,-0.6,17.5\n").unwrap();
+    let out = keepsight(&[
+        "sweep",
+        paper.to_str().unwrap(),
+        "--starts",
+        starts.to_str().unwrap(),
+        "--set",
+        &set,
+        "--out",
+        dir.path().to_str().unwrap(),
+    ]);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let csv = std::fs::read_to_string(dir.path().join("sweep.csv")).unwrap();
+    assert_eq!(
+        csv.lines().nth(1).unwrap().split(',').nth(3),
+        Some("true"),
+        "{csv}"
+    );
+}
+
+#[test]
+fn teach_without_a_target_file_is_bad_input() {
+    let paper = config_path("paper.toml");
+    let out = keepsight(&["teach", paper.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(stderr_line(&out).contains("estimator.goal_features_file"));
+}
+
+#[test]
+fn record_writes_a_lossless_video_with_truth() {
+    let dir = tempfile::tempdir().unwrap();
+    let video = dir.path().join("rec.mkv");
+    let paper = config_path("paper.toml");
+    let out = keepsight(&[
+        "record",
+        paper.to_str().unwrap(),
+        "--out",
+        video.to_str().unwrap(),
+        "--set",
+        "scenario.start={x=-1.5455,y=-0.4141,psi_deg=15.0}",
+    ]);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(video.metadata().unwrap().len() > 100_000);
+    let truth = std::fs::read_to_string(dir.path().join("rec.truth.csv")).unwrap();
+    assert!(truth.lines().count() > 100, "one truth row per frame");
+}
