@@ -15,6 +15,10 @@ use keepsight_pose_estimator::PoseEstimator;
 pub trait Sensor {
     /// The measurement of a frame captured at `time_s` while the plant is in `plant`.
     fn measure(&mut self, plant: &PlantState, time_s: f64) -> Measurement;
+
+    /// The command the plant applies from `time_ns` on (drives a temporal filter, as
+    /// `control/command` does in the pose-estimator service).
+    fn on_command(&mut self, _v_mps: f64, _omega_radps: f64, _time_ns: u64) {}
 }
 
 /// Ideal measurements: the true pose, and u_left / u_right from the LEDs projected through
@@ -78,6 +82,10 @@ impl Sensor for VisionSensor {
         let (frame, pixels) = self.camera.render_owned(&request);
         let pose = self.estimator.estimate(pixels, &frame.header);
         Measurement::from_pose_estimate(&pose, &self.intrinsics)
+    }
+
+    fn on_command(&mut self, v_mps: f64, omega_radps: f64, time_ns: u64) {
+        self.estimator.on_command(v_mps, omega_radps, time_ns);
     }
 }
 

@@ -81,6 +81,7 @@ pub fn simulate(config: &Config, sensor: &mut dyn Sensor) -> SimRun {
             break;
         }
         plant.apply_command(out.v_mps, out.omega_radps, t_ns);
+        sensor.on_command(out.v_mps, out.omega_radps, t_ns);
         all_steps_in_view = true;
         while plant.time_ns() < t_ns + period_ns {
             plant.step();
