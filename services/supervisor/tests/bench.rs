@@ -1,0 +1,187 @@
+//! `keepsight bench --quick`: every output is written, complete and valid. Checks the
+//! structure only, never a speed (targets are reported by the bench, not asserted here).
+
+use serde_json::Value;
+use std::path::Path;
+use std::process::Command;
+
+const PAYLOAD_BYTES: [u64; 5] = [64, 4096, 307_200, 921_600, 2_764_800];
+const HOPS: [&str; 4] = [
+    "capture_to_pose",
+    "pose_to_command",
+    "capture_to_command",
+    "command_to_applied",
+];
+const COMPUTE_OPS: [&str; 5] = [
+    "render_frame",
+    "detect_and_pose",
+    "controller_step",
+    "plant_step",
+    "clock_read",
+];
+
+fn service_binaries_present() {
+    let exe = Path::new(env!("CARGO_BIN_EXE_keepsight"));
+    let dir = exe.parent().unwrap();
+    for bin in [
+        "keepsight-camera",
+        "keepsight-pose-estimator",
+        "keepsight-controller",
+        "keepsight-plant-sim",
+    ] {
+        assert!(
+            dir.join(bin).is_file(),
+            "{} is missing: build the binaries first (cargo build --release --workspace --bins)",
+            dir.join(bin).display()
+        );
+    }
+}
+
+fn measurement<'a>(by_id: &'a [Value], id: &str) -> &'a Value {
+    by_id
+        .iter()
+        .find(|m| m["id"] == id)
+        .unwrap_or_else(|| panic!("bench.json has no measurement {id}"))
+}
+
+fn assert_distribution(m: &Value, unit: &str) {
+    assert_eq!(m["kind"], "distribution", "{m}");
+    assert_eq!(m["unit"], unit, "{m}");
+    let s = &m["stats"];
+    let num = |k: &str| {
+        s[k].as_f64()
+            .unwrap_or_else(|| panic!("{}: stats.{k} missing: {m}", m["id"]))
+    };
+    assert!(s["count"].as_u64().unwrap() > 0, "{m}");
+    let (p50, p99, p999, max) = (num("p50"), num("p99"), num("p99_9"), num("max"));
+    assert!(
+        p50 >= 0.0 && p50 <= p99 && p99 <= p999 && p999 <= max,
+        "{m}"
+    );
+}
+
+fn assert_scalar(m: &Value, unit: &str) {
+    assert_eq!(m["kind"], "scalar", "{m}");
+    assert_eq!(m["unit"], unit, "{m}");
+    let v = m["value"].as_f64().expect("scalar value");
+    assert!(v.is_finite() && v >= 0.0, "{m}");
+}
+
+#[test]
+fn quick_bench_writes_complete_valid_outputs() {
+    service_binaries_present();
+    let out = tempfile::tempdir().unwrap();
+    let dir = out.path().join("bench");
+    let run = Command::new(env!("CARGO_BIN_EXE_keepsight"))
+        .args(["bench", "--quick", "--out"])
+        .arg(&dir)
+        .output()
+        .expect("keepsight runs");
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "bench failed: {stderr}");
+    assert!(
+        stderr.contains("transport [20/20]"),
+        "progress shown: {stderr}"
+    );
+
+    let text = std::fs::read_to_string(dir.join("bench.json")).expect("bench.json written");
+    let b: Value = serde_json::from_str(&text).expect("bench.json parses");
+    assert_eq!(b["schema"], "keepsight-bench/1");
+    assert_eq!(b["quick"], true);
+    let machine = &b["machine"];
+    assert!(!machine["cpu_model"].as_str().unwrap().is_empty());
+    assert!(machine["kernel"].as_str().unwrap().starts_with("Linux"));
+    assert!(machine["logical_cpus"].as_u64().unwrap() >= 1);
+    assert!(machine["memory_bytes"].as_u64().unwrap() > 0);
+    let load = b["load"].as_array().unwrap();
+    let parts: Vec<&str> = load.iter().map(|l| l["part"].as_str().unwrap()).collect();
+    assert_eq!(parts, ["transport", "pipeline", "compute"]);
+    assert!(load.iter().all(|l| l["busy_cpus"].as_f64().is_some()));
+    assert!(b["pinning"]["publisher_pinned"].is_boolean());
+
+    let ms = b["measurements"].as_array().unwrap();
+    let mut ids: Vec<&str> = ms.iter().map(|m| m["id"].as_str().unwrap()).collect();
+    ids.sort_unstable();
+    let n = ids.len();
+    ids.dedup();
+    assert_eq!(ids.len(), n, "measurement ids are unique");
+    for m in ms {
+        for key in ["id", "part", "kind", "unit", "description", "params"] {
+            assert!(!m[key].is_null(), "{key} missing in {m}");
+        }
+    }
+    for bytes in PAYLOAD_BYTES {
+        for transport in ["zero-copy", "socket"] {
+            for wake in ["event", "busy"] {
+                let prefix = format!("transport/{transport}/{wake}/{bytes}");
+                let lat = measurement(ms, &format!("{prefix}/latency"));
+                assert_distribution(lat, "ns");
+                assert_eq!(lat["params"]["payload_bytes"], bytes);
+                assert_scalar(measurement(ms, &format!("{prefix}/rate")), "messages/s");
+            }
+        }
+    }
+    for fps in ["30", "120"] {
+        for hop in HOPS {
+            assert_distribution(measurement(ms, &format!("pipeline/{fps}fps/{hop}")), "ns");
+        }
+        for counter in [
+            "frames_captured",
+            "frames_without_pose",
+            "frames_without_command",
+        ] {
+            assert_scalar(
+                measurement(ms, &format!("pipeline/{fps}fps/{counter}")),
+                "frames",
+            );
+        }
+        assert_scalar(
+            measurement(ms, &format!("pipeline/{fps}fps/achieved_fps")),
+            "frames/s",
+        );
+        let captured = measurement(ms, &format!("pipeline/{fps}fps/frames_captured"));
+        assert!(captured["value"].as_f64().unwrap() > 0.0);
+    }
+    for op in COMPUTE_OPS {
+        assert_distribution(measurement(ms, &format!("compute/{op}")), "ns");
+    }
+    let targets = b["targets"].as_array().unwrap();
+    assert_eq!(targets.len(), 7);
+    for t in targets {
+        assert!(t["measured"].as_f64().is_some(), "target measured: {t}");
+        assert!(t["met"].is_boolean(), "{t}");
+    }
+    let comparisons = b["comparisons"].as_array().unwrap();
+    assert!(!comparisons.is_empty());
+    assert!(comparisons.iter().all(|c| c["ratio"].as_f64().is_some()));
+
+    let md = std::fs::read_to_string(dir.join("BENCH.md")).expect("BENCH.md written");
+    for heading in [
+        "## Machine",
+        "## Transport",
+        "### Event wake-up",
+        "### Busy polling",
+        "## Pipeline",
+        "## Compute",
+        "## Targets",
+        "iceoryx2",
+    ] {
+        assert!(md.contains(heading), "BENCH.md lacks {heading}");
+    }
+    assert!(
+        !md.contains("| – | – | – |"),
+        "BENCH.md has empty table rows:\n{md}"
+    );
+
+    let svg = std::fs::read_to_string(dir.join("latency.svg")).expect("latency.svg written");
+    assert!(svg.trim_start().starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
+    for label in [
+        "zero-copy p50",
+        "socket p99",
+        "event wake-up",
+        "busy polling",
+    ] {
+        assert!(svg.contains(label), "latency.svg lacks {label}");
+    }
+    assert!(svg.matches("<polyline").count() >= 8, "a line per series");
+}
