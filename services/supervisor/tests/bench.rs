@@ -6,8 +6,10 @@ use std::path::Path;
 use std::process::Command;
 
 const PAYLOAD_BYTES: [u64; 5] = [64, 4096, 307_200, 921_600, 2_764_800];
-const HOPS: [&str; 4] = [
+const HOPS: [&str; 6] = [
     "capture_to_pose",
+    "capture_to_frame_published",
+    "frame_published_to_pose",
     "pose_to_command",
     "capture_to_command",
     "command_to_applied",

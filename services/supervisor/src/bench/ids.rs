@@ -10,6 +10,10 @@ pub const HOPS: [&str; 4] = [
     "command_to_applied",
 ];
 
+/// capture → pose split by the observer at the frame's publish stamp.
+pub const CAPTURE_TO_POSE_SPLIT: [&str; 2] =
+    ["capture_to_frame_published", "frame_published_to_pose"];
+
 /// Pipeline frame counters (scalars, unit `frames`).
 pub const FRAME_COUNTERS: [&str; 3] = [
     "frames_captured",

@@ -219,6 +219,22 @@ fn fps_list(b: &BenchFile) -> Vec<f64> {
     v
 }
 
+/// Pipeline rows in reading order: hop id and label.
+const HOP_ROWS: [(&str, &str); 6] = [
+    ("capture_to_pose", "capture → pose"),
+    (
+        "capture_to_frame_published",
+        "… of which capture → frame published (camera)",
+    ),
+    (
+        "frame_published_to_pose",
+        "… of which frame → pose (hop, wake-up, estimator)",
+    ),
+    ("pose_to_command", "pose → command"),
+    ("capture_to_command", "**capture → command (end to end)**"),
+    ("command_to_applied", "command → applied by the plant"),
+];
+
 fn pipeline(s: &mut String, b: &BenchFile) {
     let _ = writeln!(
         s,
@@ -231,7 +247,7 @@ fn pipeline(s: &mut String, b: &BenchFile) {
     let _ = writeln!(s, "|---|---|---|---|---|---|---|");
     let fps = fps_list(b);
     for &f in &fps {
-        for hop in ids::HOPS {
+        for (hop, label) in HOP_ROWS {
             let cells = b.stats(&ids::pipeline_hop(f, hop)).map_or(
                 "– | – | – | – | –".into(),
                 |st| {
@@ -245,7 +261,7 @@ fn pipeline(s: &mut String, b: &BenchFile) {
                     )
                 },
             );
-            let _ = writeln!(s, "| {f} | {} | {cells} |", hop.replace('_', " "));
+            let _ = writeln!(s, "| {f} | {label} | {cells} |");
         }
     }
     let _ = writeln!(

@@ -311,7 +311,7 @@ pub fn expected_ids() -> Vec<String> {
         ));
     }
     for fps in Plan::new(true).pipeline_fps {
-        for hop in ids::HOPS {
+        for hop in ids::HOPS.iter().chain(&ids::CAPTURE_TO_POSE_SPLIT) {
             v.push(ids::pipeline_hop(fps, hop));
         }
         for c in ids::FRAME_COUNTERS {

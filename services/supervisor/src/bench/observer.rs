@@ -1,12 +1,14 @@
 //! Counting frames through the running pipeline: a passive participant in the run's
-//! namespace sees the camera's frame sequence numbers, the poses' `frame_seq` and the
-//! commands' `source_frame_seq`, and counts captured frames that never got a pose or a
-//! command.
+//! namespace sees the camera's frame headers, the poses' `frame_seq` and the commands'
+//! `source_frame_seq`, and counts captured frames that never got a pose or a command. From
+//! the same stamps it splits capture → pose into the camera's part (capture stamp to frame
+//! published) and the estimator's part (frame published to pose published).
 
+use crate::bench::stats::{NsHistogram, Stats};
 use keepsight_ipc::{Participant, RunNamespace, Subscriber};
 use keepsight_msgs::{PoseEstimate, VelocityCommand, topics};
 use serde::{Deserialize, Serialize};
-use std::collections::BTreeSet;
+use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -93,6 +95,59 @@ impl FrameCounter {
     }
 }
 
+/// Frames remembered for matching their poses.
+const FRAMES_REMEMBERED: u64 = 512;
+
+/// capture → pose split at the frame's publish stamp. Pure.
+#[derive(Debug, Default, Clone)]
+pub struct Breakdown {
+    frame_published_ns: BTreeMap<u64, u64>,
+    /// Capture stamp → frame published (render into the loan + send), ns.
+    pub capture_to_frame_published: NsHistogram,
+    /// Frame published → pose published (frame hop, wake-up, detection + pose), ns.
+    pub frame_published_to_pose: NsHistogram,
+}
+
+impl Breakdown {
+    /// A frame header seen by the observer.
+    pub fn on_frame(&mut self, seq: u64, capture_time_ns: u64, publish_time_ns: u64) {
+        if self
+            .frame_published_ns
+            .insert(seq, publish_time_ns)
+            .is_none()
+        {
+            self.capture_to_frame_published
+                .record_between(capture_time_ns, publish_time_ns);
+        }
+        while self
+            .frame_published_ns
+            .first_key_value()
+            .is_some_and(|(&s, _)| s + FRAMES_REMEMBERED < seq)
+        {
+            self.frame_published_ns.pop_first();
+        }
+    }
+
+    /// A pose of frame `frame_seq`, published at `publish_time_ns`.
+    pub fn on_pose(&mut self, frame_seq: u64, publish_time_ns: u64) {
+        if let Some(&published) = self.frame_published_ns.get(&frame_seq) {
+            self.frame_published_to_pose
+                .record_between(published, publish_time_ns);
+        }
+    }
+}
+
+/// What the observer saw.
+#[derive(Debug, Clone)]
+pub struct Observation {
+    /// Frame counts.
+    pub counts: FrameCounts,
+    /// Capture stamp → frame published, ns (frames the observer caught).
+    pub capture_to_frame_published: Option<Stats>,
+    /// Frame published → pose published, ns (poses of frames the observer caught).
+    pub frame_published_to_pose: Option<Stats>,
+}
+
 /// Why the observer could not count.
 #[derive(Debug, thiserror::Error)]
 pub enum ObserveError {
@@ -113,7 +168,7 @@ pub fn observe(
     base: &Path,
     window: Duration,
     stop: &AtomicBool,
-) -> Result<FrameCounts, ObserveError> {
+) -> Result<Observation, ObserveError> {
     let deadline = Instant::now() + Duration::from_secs(30);
     let run_id = loop {
         let found = std::fs::read_dir(base).ok().and_then(|d| {
@@ -135,14 +190,20 @@ pub fn observe(
     let poses: Subscriber<PoseEstimate> = me.subscriber(topics::VISION_POSE)?;
     let commands: Subscriber<VelocityCommand> = me.subscriber(topics::CONTROL_COMMAND)?;
     let mut counter = FrameCounter::default();
+    let mut split = Breakdown::default();
     let mut started: Option<Instant> = None;
     let mut frozen_at: Option<Instant> = None;
     loop {
         if let Some(f) = frames.latest()? {
-            counter.on_frame(f.header().seq);
+            let h = f.header();
+            counter.on_frame(h.seq);
+            split.on_frame(h.seq, h.capture_time_ns, h.publish_time_ns);
             started.get_or_insert_with(Instant::now);
         }
-        poses.drain(|p| counter.on_pose(p.frame_seq))?;
+        poses.drain(|p| {
+            counter.on_pose(p.frame_seq);
+            split.on_pose(p.frame_seq, p.publish_time_ns);
+        })?;
         commands.drain(|c| counter.on_command(c.source_frame_seq))?;
         let now = Instant::now();
         match (started, frozen_at) {
@@ -152,7 +213,11 @@ pub fn observe(
             }
             (_, Some(f)) if now - f >= GRACE => {
                 let s = started.expect("started before frozen");
-                return Ok(counter.counts((f - s).as_secs_f64()));
+                return Ok(Observation {
+                    counts: counter.counts((f - s).as_secs_f64()),
+                    capture_to_frame_published: split.capture_to_frame_published.stats(),
+                    frame_published_to_pose: split.frame_published_to_pose.stats(),
+                });
             }
             (None, _) if stop.load(Ordering::Relaxed) => return Err(ObserveError::NoFrames),
             _ => {}
@@ -184,5 +249,25 @@ mod tests {
         assert_eq!((n.captured, n.with_pose, n.with_command), (10, 9, 3));
         assert_eq!(c.first_frame(), Some(10));
         assert_eq!(FrameCounter::default().counts(0.0).captured, 0);
+    }
+
+    #[test]
+    fn splits_capture_to_pose_at_the_frame_publish_stamp() {
+        let mut b = Breakdown::default();
+        b.on_frame(5, 1_000, 1_300);
+        b.on_frame(5, 1_000, 1_300); // seen twice: recorded once
+        b.on_pose(5, 2_000);
+        b.on_pose(6, 9_999); // frame not seen: not matched
+        let render = b.capture_to_frame_published.stats().unwrap();
+        let estimate = b.frame_published_to_pose.stats().unwrap();
+        assert_eq!((render.count, render.max), (1, 300.0));
+        assert_eq!((estimate.count, estimate.max), (1, 700.0));
+        b.on_frame(5 + FRAMES_REMEMBERED + 1, 0, 0);
+        b.on_pose(5, 3_000);
+        assert_eq!(
+            b.frame_published_to_pose.count(),
+            1,
+            "old frames are forgotten"
+        );
     }
 }

@@ -5,7 +5,7 @@
 
 use crate::bench::ids;
 use crate::bench::model::{Measurement, Params, Part};
-use crate::bench::observer::{self, FrameCounts};
+use crate::bench::observer::{self, FrameCounts, Observation};
 use crate::bench::stats::Stats;
 use serde::Deserialize;
 use std::collections::BTreeMap;
@@ -100,6 +100,10 @@ pub struct PipelineOutcome {
     pub summary: RunSummary,
     /// Frames counted by the observer.
     pub frames: FrameCounts,
+    /// Capture → frame published, ns (observer).
+    pub capture_to_frame_published: Option<Stats>,
+    /// Frame published → pose published, ns (observer).
+    pub frame_published_to_pose: Option<Stats>,
 }
 
 /// A pipeline run failed.
@@ -158,12 +162,14 @@ pub fn run(
     })?;
     let summary: RunSummary =
         serde_json::from_str(&text).map_err(|e| fail(format!("summary.json: {e}")))?;
-    let frames = counted.map_err(|e| fail(format!("frame observer: {e}")))?;
+    let seen: Observation = counted.map_err(|e| fail(format!("frame observer: {e}")))?;
     Ok(PipelineOutcome {
         fps: req.fps,
         image: image.to_owned(),
         summary,
-        frames,
+        frames: seen.counts,
+        capture_to_frame_published: seen.capture_to_frame_published,
+        frame_published_to_pose: seen.frame_published_to_pose,
     })
 }
 
@@ -220,6 +226,30 @@ pub fn measurements(o: &PipelineOutcome) -> Vec<Measurement> {
                 hop_description(hop),
                 params(Some(hop)),
                 h.to_stats_ns(),
+            ));
+        }
+    }
+    let split = [
+        (
+            "capture_to_frame_published",
+            o.capture_to_frame_published,
+            "capture stamp to frame published (camera: loan, render, send), from the frame headers the observer caught",
+        ),
+        (
+            "frame_published_to_pose",
+            o.frame_published_to_pose,
+            "frame published to pose published (zero-copy frame hop, estimator wake-up, detection + pose)",
+        ),
+    ];
+    for (name, stats, description) in split {
+        if let Some(stats) = stats {
+            v.push(Measurement::distribution(
+                ids::pipeline_hop(o.fps, name),
+                Part::Pipeline,
+                "ns",
+                description,
+                params(Some(name)),
+                stats,
             ));
         }
     }
@@ -311,6 +341,8 @@ mod tests {
                 with_command: 87,
                 window_s: 3.0,
             },
+            capture_to_frame_published: None,
+            frame_published_to_pose: None,
         };
         let m = measurements(&o);
         let hop = m
