@@ -14,9 +14,10 @@ const HOPS: [&str; 6] = [
     "capture_to_command",
     "command_to_applied",
 ];
-const COMPUTE_OPS: [&str; 5] = [
+const COMPUTE_OPS: [&str; 6] = [
     "render_frame",
     "detect_and_pose",
+    "detect_and_pose_full_search",
     "controller_step",
     "plant_step",
     "clock_read",
@@ -123,9 +124,24 @@ fn quick_bench_writes_complete_valid_outputs() {
             }
         }
     }
-    for fps in ["30", "120"] {
+    // The SCHED_FIFO run exists where the priority may be set, else a warning says why not.
+    let rt = ms
+        .iter()
+        .any(|m| m["id"] == "pipeline/30fps-rt/capture_to_command");
+    let warnings = b["warnings"].as_array().unwrap();
+    assert!(
+        rt || warnings
+            .iter()
+            .any(|w| w.as_str().unwrap().contains("SCHED_FIFO"))
+    );
+    let variants: &[&str] = if rt {
+        &["30fps", "120fps", "30fps-rt"]
+    } else {
+        &["30fps", "120fps"]
+    };
+    for fps in variants {
         for hop in HOPS {
-            assert_distribution(measurement(ms, &format!("pipeline/{fps}fps/{hop}")), "ns");
+            assert_distribution(measurement(ms, &format!("pipeline/{fps}/{hop}")), "ns");
         }
         for counter in [
             "frames_captured",

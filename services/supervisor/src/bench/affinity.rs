@@ -42,6 +42,21 @@ pub fn pin_to(core: usize) -> std::io::Result<()> {
     }
 }
 
+/// Whether this process may use SCHED_FIFO: tried on a short-lived thread.
+pub fn fifo_permitted() -> std::io::Result<()> {
+    std::thread::spawn(|| {
+        let param = libc::sched_param { sched_priority: 1 };
+        // SAFETY: changes only the calling (temporary) thread's policy.
+        if unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) } == 0 {
+            Ok(())
+        } else {
+            Err(std::io::Error::last_os_error())
+        }
+    })
+    .join()
+    .unwrap_or_else(|_| Err(std::io::Error::other("probe thread panicked")))
+}
+
 /// The core the calling thread is running on right now.
 pub fn running_on() -> Option<usize> {
     // SAFETY: sched_getcpu has no preconditions.

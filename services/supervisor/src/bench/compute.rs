@@ -19,6 +19,11 @@ pub struct ComputeTimes {
     pub render_frame: NsHistogram,
     /// LED detection + pose estimation on one frame (the pose estimator's work).
     pub detect_and_pose: NsHistogram,
+    /// The same on a frame after `reset()`: no tracking window, the whole image searched
+    /// (the estimator's start and its cost after losing the landmark).
+    pub detect_and_pose_full_search: NsHistogram,
+    /// The very first frame of the run (cold: allocations, caches, full search), ns.
+    pub detect_and_pose_first_frame_ns: Option<u64>,
     /// One controller update (the controller's work per pose).
     pub controller_step: NsHistogram,
     /// One plant integration step (mean over the steps between two frames).
@@ -44,6 +49,7 @@ pub fn measure(config: &Config, frames: u64) -> Result<ComputeTimes, String> {
     let (w, h) = (intrinsics.width_px, intrinsics.height_px);
     let mut pixels = vec![0u8; w as usize * h as usize];
     let period_ns = config.camera.period_ns();
+    let mut last_header = None;
     for frame in 0..frames {
         let t_ns = frame * period_ns;
         let steps_before = plant.state().seq;
@@ -70,7 +76,10 @@ pub fn measure(config: &Config, frames: u64) -> Result<ComputeTimes, String> {
         t.render_frame.record_ns(t0.elapsed().as_nanos() as u64);
         let t0 = Instant::now();
         let pose = estimator.estimate(&pixels, &rendered.header);
-        t.detect_and_pose.record_ns(t0.elapsed().as_nanos() as u64);
+        let estimate_ns = t0.elapsed().as_nanos() as u64;
+        t.detect_and_pose.record_ns(estimate_ns);
+        t.detect_and_pose_first_frame_ns.get_or_insert(estimate_ns);
+        last_header = Some(rendered.header);
         t.valid_poses += u64::from(pose.valid);
         let input = ControllerInput::from_pose_estimate(&pose, &intrinsics);
         let time_s = t_ns as f64 * 1e-9;
@@ -79,6 +88,15 @@ pub fn measure(config: &Config, frames: u64) -> Result<ComputeTimes, String> {
         t.controller_step.record_ns(t0.elapsed().as_nanos() as u64);
         plant.apply_command(out.v_mps, out.omega_radps, t_ns);
         estimator.on_command(out.v_mps, out.omega_radps, t_ns);
+    }
+    // Full-image search: the last frame again, each time after forgetting the track.
+    for _ in 0..(frames / 10).max(10) {
+        estimator.reset();
+        let Some(header) = last_header else { break };
+        let t0 = Instant::now();
+        std::hint::black_box(estimator.estimate(&pixels, &header));
+        t.detect_and_pose_full_search
+            .record_ns(t0.elapsed().as_nanos() as u64);
     }
     for _ in 0..frames.max(100) {
         let t0 = Instant::now();
@@ -95,7 +113,12 @@ pub fn measure(config: &Config, frames: u64) -> Result<ComputeTimes, String> {
 
 /// The compute measurements.
 pub fn measurements(t: &ComputeTimes, image: &str) -> Vec<Measurement> {
-    let ops: [(&str, &NsHistogram, &str); 5] = [
+    let params = |op: &str| Params {
+        op: Some(op.into()),
+        image: Some(image.to_owned()),
+        ..Params::default()
+    };
+    let ops: [(&str, &NsHistogram, &str); 6] = [
         (
             "render_frame",
             &t.render_frame,
@@ -105,6 +128,11 @@ pub fn measurements(t: &ComputeTimes, image: &str) -> Vec<Measurement> {
             "detect_and_pose",
             &t.detect_and_pose,
             "pose estimator: LED detection, centroids, homography/IPPE pose, EKF on one frame",
+        ),
+        (
+            "detect_and_pose_full_search",
+            &t.detect_and_pose_full_search,
+            "pose estimator on a frame after reset(): whole image searched, no tracking window",
         ),
         (
             "controller_step",
@@ -122,7 +150,8 @@ pub fn measurements(t: &ComputeTimes, image: &str) -> Vec<Measurement> {
             "one CLOCK_MONOTONIC read (mean over 1,000): the cost of a stamp",
         ),
     ];
-    ops.into_iter()
+    let mut v: Vec<Measurement> = ops
+        .into_iter()
         .filter_map(|(op, hist, description)| {
             hist.stats().map(|stats| {
                 Measurement::distribution(
@@ -130,16 +159,23 @@ pub fn measurements(t: &ComputeTimes, image: &str) -> Vec<Measurement> {
                     Part::Compute,
                     "ns",
                     description,
-                    Params {
-                        op: Some(op.into()),
-                        image: Some(image.to_owned()),
-                        ..Params::default()
-                    },
+                    params(op),
                     stats,
                 )
             })
         })
-        .collect()
+        .collect();
+    if let Some(first_ns) = t.detect_and_pose_first_frame_ns {
+        v.push(Measurement::scalar(
+            ids::compute("detect_and_pose_first_frame"),
+            Part::Compute,
+            "ns",
+            "pose estimator on the run's first frame (cold start, whole image searched)",
+            params("detect_and_pose_first_frame"),
+            first_ns as f64,
+        ));
+    }
+    v
 }
 
 #[cfg(test)]
@@ -154,8 +190,9 @@ mod tests {
         let t = measure(&config, 5).unwrap();
         assert_eq!(t.detect_and_pose.count(), 5);
         assert_eq!(t.plant_step.count(), 4);
+        assert_eq!(t.detect_and_pose_full_search.count(), 10);
         let m = measurements(&t, "640x480");
-        assert_eq!(m.len(), ids::COMPUTE_OPS.len());
+        assert_eq!(m.len(), ids::COMPUTE_OPS.len() + 1);
         assert!(m.iter().all(|x| x.is_complete()));
     }
 }

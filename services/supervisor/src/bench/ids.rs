@@ -22,9 +22,10 @@ pub const FRAME_COUNTERS: [&str; 3] = [
 ];
 
 /// Compute operations (distributions, unit `ns`).
-pub const COMPUTE_OPS: [&str; 5] = [
+pub const COMPUTE_OPS: [&str; 6] = [
     "render_frame",
     "detect_and_pose",
+    "detect_and_pose_full_search",
     "controller_step",
     "plant_step",
     "clock_read",
@@ -44,14 +45,14 @@ pub fn transport_rate(t: TransportKind, w: WakeMode, payload_bytes: usize) -> St
     format!("transport/{}/{}/{payload_bytes}/rate", t.name(), w.name())
 }
 
-/// `pipeline/<fps>fps/<hop>`: hop latency, ns.
-pub fn pipeline_hop(fps: f64, hop: &str) -> String {
-    format!("pipeline/{fps}fps/{hop}")
+/// `pipeline/<variant>/<hop>`: hop latency, ns; the variant is e.g. `30fps` or `30fps-rt`.
+pub fn pipeline_hop(variant: &str, hop: &str) -> String {
+    format!("pipeline/{variant}/{hop}")
 }
 
-/// `pipeline/<fps>fps/<counter>`: a frame counter or rate.
-pub fn pipeline_scalar(fps: f64, name: &str) -> String {
-    format!("pipeline/{fps}fps/{name}")
+/// `pipeline/<variant>/<counter>`: a frame counter or rate.
+pub fn pipeline_scalar(variant: &str, name: &str) -> String {
+    format!("pipeline/{variant}/{name}")
 }
 
 /// `compute/<op>`: time per operation, ns.
@@ -70,11 +71,11 @@ mod tests {
             "transport/zero-copy/busy/64/latency"
         );
         assert_eq!(
-            pipeline_hop(30.0, "capture_to_command"),
+            pipeline_hop("30fps", "capture_to_command"),
             "pipeline/30fps/capture_to_command"
         );
         assert_eq!(
-            pipeline_scalar(120.0, "achieved_fps"),
+            pipeline_scalar("120fps", "achieved_fps"),
             "pipeline/120fps/achieved_fps"
         );
         assert_eq!(compute("plant_step"), "compute/plant_step");

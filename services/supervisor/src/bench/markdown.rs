@@ -1,7 +1,7 @@
 //! `BENCH.md`: the tables of one run, drawn from `bench.json`'s model only.
 
 use crate::bench::ids;
-use crate::bench::model::BenchFile;
+use crate::bench::model::{BenchFile, Part};
 use crate::bench::stats::Stats;
 use crate::bench::transport::{PAYLOADS, TransportKind, WakeMode};
 use std::fmt::Write as _;
@@ -212,10 +212,22 @@ fn transport(s: &mut String, b: &BenchFile) {
     let _ = writeln!(s);
 }
 
-fn fps_list(b: &BenchFile) -> Vec<f64> {
-    let mut v: Vec<f64> = b.measurements.iter().filter_map(|m| m.params.fps).collect();
-    v.sort_by(f64::total_cmp);
-    v.dedup();
+/// Pipeline variants in the order they ran: (label in ids, label in tables).
+fn variants(b: &BenchFile) -> Vec<(String, String)> {
+    let mut v: Vec<(String, String)> = Vec::new();
+    for m in b.measurements.iter().filter(|m| m.part == Part::Pipeline) {
+        let Some(label) = m.id.split('/').nth(1) else {
+            continue;
+        };
+        if v.iter().all(|(l, _)| l != label) {
+            let fps = m.params.fps.map_or(String::new(), |f| format!("{f} fps"));
+            let sched = match m.params.scheduling.as_deref() {
+                Some(s) if s.starts_with("SCHED_FIFO") => format!(", {s}"),
+                _ => String::new(),
+            };
+            v.push((label.to_owned(), format!("{fps}{sched}")));
+        }
+    }
     v
 }
 
@@ -242,13 +254,13 @@ fn pipeline(s: &mut String, b: &BenchFile) {
     );
     let _ = writeln!(
         s,
-        "| fps | hop | samples | p50 ms | p99 ms | p99.9 ms | max ms |"
+        "| run | hop | samples | p50 ms | p99 ms | p99.9 ms | max ms |"
     );
     let _ = writeln!(s, "|---|---|---|---|---|---|---|");
-    let fps = fps_list(b);
-    for &f in &fps {
+    let runs = variants(b);
+    for (id_label, f) in &runs {
         for (hop, label) in HOP_ROWS {
-            let cells = b.stats(&ids::pipeline_hop(f, hop)).map_or(
+            let cells = b.stats(&ids::pipeline_hop(id_label, hop)).map_or(
                 "– | – | – | – | –".into(),
                 |st| {
                     format!(
@@ -266,11 +278,11 @@ fn pipeline(s: &mut String, b: &BenchFile) {
     }
     let _ = writeln!(
         s,
-        "\n| fps | frames captured | achieved fps | without pose (dropped) | without command |"
+        "\n| run | frames captured | achieved fps | without pose (dropped) | without command |"
     );
     let _ = writeln!(s, "|---|---|---|---|---|");
-    for &f in &fps {
-        let v = |n: &str| b.value(&ids::pipeline_scalar(f, n));
+    for (id_label, f) in &runs {
+        let v = |n: &str| b.value(&ids::pipeline_scalar(id_label, n));
         let n = |x: Option<f64>| x.map_or("–".into(), |x| format!("{x:.0}"));
         let _ = writeln!(
             s,
@@ -305,6 +317,13 @@ fn compute(s: &mut String, b: &BenchFile) {
                 )
             });
         let _ = writeln!(s, "| {} | {cells} |", op.replace('_', " "));
+    }
+    if let Some(first) = b.value(&ids::compute("detect_and_pose_first_frame")) {
+        let _ = writeln!(
+            s,
+            "\nThe estimator's first frame took {} µs (cold start, whole image searched).",
+            us(first)
+        );
     }
     let _ = writeln!(s);
 }

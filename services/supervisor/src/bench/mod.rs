@@ -4,7 +4,8 @@
 //! - [`transport`]: publisher process → subscriber process, iceoryx2 zero-copy against a
 //!   serializing, copying Unix-socket transport, five payload sizes, event wake-up and busy
 //!   polling, pinned to cores 0 and 1;
-//! - [`pipeline`]: the real five-process closed loop in realtime at 30 and 120 fps;
+//! - [`pipeline`]: the real five-process closed loop in realtime at 30 and 120 fps, and at
+//!   30 fps under SCHED_FIFO (where permitted) to separate scheduling delay from the work;
 //! - [`compute`]: detection + pose, rendering, controller and plant steps per operation.
 //!
 //! Before each part the machine's other load is sampled ([`sysload`]); the machine is
@@ -76,12 +77,12 @@ fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> BenchError + '_ {
 }
 
 /// Durations and sample counts of a full or quick bench.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub struct Plan {
     /// Per transport case.
     pub budget: Budget,
-    /// Frame rates of the pipeline part, Hz.
-    pub pipeline_fps: [f64; 2],
+    /// Pipeline runs.
+    pub pipeline: Vec<pipeline::Variant>,
     /// Scenario duration of each pipeline run, s.
     pub pipeline_duration_s: f64,
     /// Frames of the compute part.
@@ -99,7 +100,20 @@ impl Plan {
             } else {
                 Budget::full()
             },
-            pipeline_fps: [30.0, 120.0],
+            pipeline: vec![
+                pipeline::Variant {
+                    fps: 30.0,
+                    rt_priority: None,
+                },
+                pipeline::Variant {
+                    fps: 120.0,
+                    rt_priority: None,
+                },
+                pipeline::Variant {
+                    fps: 30.0,
+                    rt_priority: Some(pipeline::RT_PRIORITY),
+                },
+            ],
             pipeline_duration_s: if quick { 3.0 } else { 10.0 },
             compute_frames: if quick { 60 } else { 600 },
             load_window: Duration::from_millis(500),
@@ -114,7 +128,16 @@ pub fn run(opts: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchFile, Be
     let started_unix_s = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map_or(0, |d| d.as_secs());
-    let plan = Plan::new(opts.quick);
+    let mut plan = Plan::new(opts.quick);
+    let rt_skipped = match affinity::fifo_permitted() {
+        Ok(()) => None,
+        Err(e) => {
+            plan.pipeline.retain(|v| v.rt_priority.is_none());
+            Some(format!(
+                "pipeline under SCHED_FIFO skipped: not permitted here ({e})"
+            ))
+        }
+    };
     let out = &opts.out_dir;
     std::fs::create_dir_all(out).map_err(io_err(out))?;
     let config_path = match &opts.config {
@@ -141,7 +164,7 @@ pub fn run(opts: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchFile, Be
         measurements: Vec::new(),
         targets: Vec::new(),
         comparisons: Vec::new(),
-        warnings: Vec::new(),
+        warnings: rt_skipped.into_iter().collect(),
     };
     let sample_load = |bench: &mut BenchFile, part: &str| {
         progress(&format!(
@@ -169,23 +192,25 @@ pub fn run(opts: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchFile, Be
         .extend(transport::results::measurements(&outcomes));
 
     sample_load(&mut bench, "pipeline");
-    for fps in plan.pipeline_fps {
+    for &variant in &plan.pipeline {
+        let label = variant.label();
         let req = pipeline::PipelineRequest {
             exe: opts.exe.clone(),
             config: config_path.clone(),
-            fps,
+            variant,
             duration_s: plan.pipeline_duration_s,
-            out_dir: out.join("pipeline").join(format!("{fps}fps")),
+            out_dir: out.join("pipeline").join(&label),
             ipc_base: base.clone(),
         };
         progress(&format!(
-            "pipeline {fps} fps: `keepsight run` in realtime for {} s ...",
-            plan.pipeline_duration_s
+            "pipeline {label}: `keepsight run` in realtime for {} s, scheduling {} ...",
+            plan.pipeline_duration_s,
+            variant.scheduling()
         ));
         match pipeline::run(&req, &image, progress) {
             Ok(o) => {
                 progress(&format!(
-                    "pipeline {fps} fps: {} frames, {} without pose; stop: {}",
+                    "pipeline {label}: {} frames, {} without pose; stop: {}",
                     o.frames.captured,
                     o.frames.captured.saturating_sub(o.frames.with_pose),
                     o.summary.stop_reason
@@ -211,7 +236,7 @@ pub fn run(opts: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchFile, Be
     bench.targets = targets::evaluate(&bench);
     bench.comparisons = targets::compare_with_iceoryx2(&bench);
     bench.duration_s = wall.elapsed().as_secs_f64();
-    let missing = missing_measurements(&bench);
+    let missing = missing_measurements(&bench, &plan);
     bench
         .warnings
         .extend(missing.iter().map(|id| format!("missing measurement {id}")));
@@ -295,8 +320,8 @@ fn run_transport(
     outcomes
 }
 
-/// Every measurement id a complete run has.
-pub fn expected_ids() -> Vec<String> {
+/// Every measurement id a complete run of `plan` has.
+pub fn expected_ids(plan: &Plan) -> Vec<String> {
     let mut v = Vec::new();
     for case in Case::all() {
         v.push(ids::transport_latency(
@@ -310,22 +335,23 @@ pub fn expected_ids() -> Vec<String> {
             case.payload_bytes,
         ));
     }
-    for fps in Plan::new(true).pipeline_fps {
+    for variant in &plan.pipeline {
+        let label = variant.label();
         for hop in ids::HOPS.iter().chain(&ids::CAPTURE_TO_POSE_SPLIT) {
-            v.push(ids::pipeline_hop(fps, hop));
+            v.push(ids::pipeline_hop(&label, hop));
         }
         for c in ids::FRAME_COUNTERS {
-            v.push(ids::pipeline_scalar(fps, c));
+            v.push(ids::pipeline_scalar(&label, c));
         }
-        v.push(ids::pipeline_scalar(fps, "achieved_fps"));
+        v.push(ids::pipeline_scalar(&label, "achieved_fps"));
     }
     v.extend(ids::COMPUTE_OPS.iter().map(|op| ids::compute(op)));
     v
 }
 
-/// Expected measurements that are absent or incomplete.
-pub fn missing_measurements(b: &BenchFile) -> Vec<String> {
-    expected_ids()
+/// Expected measurements of `plan` that are absent or incomplete.
+pub fn missing_measurements(b: &BenchFile, plan: &Plan) -> Vec<String> {
+    expected_ids(plan)
         .into_iter()
         .filter(|id| !b.get(id).is_some_and(|m| m.is_complete()))
         .collect()

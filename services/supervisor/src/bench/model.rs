@@ -73,6 +73,9 @@ pub struct Params {
     /// Camera frame rate, Hz.
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub fps: Option<f64>,
+    /// Scheduling of the pipeline processes, e.g. `SCHED_FIFO priority 50`.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub scheduling: Option<String>,
     /// Pipeline hop, e.g. `capture_to_command`.
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub hop: Option<String>,

@@ -14,6 +14,41 @@ use std::process::{Command, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
+/// Realtime priority of the `-rt` variant (SCHED_FIFO, inherited by every service).
+pub const RT_PRIORITY: i32 = 50;
+
+/// A pipeline configuration: frame rate and scheduling.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Variant {
+    /// Camera frame rate, Hz.
+    pub fps: f64,
+    /// SCHED_FIFO priority of every process of the run (`None`: the default scheduler).
+    pub rt_priority: Option<i32>,
+}
+
+impl Variant {
+    /// Label used in measurement ids: `30fps`, `30fps-rt`.
+    pub fn label(&self) -> String {
+        format!(
+            "{}fps{}",
+            self.fps,
+            if self.rt_priority.is_some() {
+                "-rt"
+            } else {
+                ""
+            }
+        )
+    }
+
+    /// How the processes were scheduled, in words.
+    pub fn scheduling(&self) -> String {
+        self.rt_priority
+            .map_or("default (SCHED_OTHER)".into(), |p| {
+                format!("SCHED_FIFO priority {p}")
+            })
+    }
+}
+
 /// One pipeline run to make.
 #[derive(Debug, Clone)]
 pub struct PipelineRequest {
@@ -21,8 +56,8 @@ pub struct PipelineRequest {
     pub exe: PathBuf,
     /// Scenario config (the paper's; its start does not converge within the duration).
     pub config: PathBuf,
-    /// Camera frame rate, Hz.
-    pub fps: f64,
+    /// Frame rate and scheduling.
+    pub variant: Variant,
     /// Scenario duration (`scenario.time_limit_s`), seconds.
     pub duration_s: f64,
     /// The run directory is written to `out_dir/run`, its output to `out_dir/run.log`.
@@ -36,7 +71,7 @@ impl PipelineRequest {
     pub fn overrides(&self) -> Vec<String> {
         vec![
             "scenario.timing=\"realtime\"".into(),
-            format!("camera.fps={:?}", self.fps),
+            format!("camera.fps={:?}", self.variant.fps),
             format!("scenario.time_limit_s={:?}", self.duration_s),
         ]
     }
@@ -92,8 +127,8 @@ pub struct RunSummary {
 /// The outcome of one pipeline run.
 #[derive(Debug, Clone)]
 pub struct PipelineOutcome {
-    /// Frame rate asked for, Hz.
-    pub fps: f64,
+    /// Frame rate and scheduling.
+    pub variant: Variant,
     /// Image size, e.g. `640x480`.
     pub image: String,
     /// The run's summary.
@@ -108,10 +143,10 @@ pub struct PipelineOutcome {
 
 /// A pipeline run failed.
 #[derive(Debug, thiserror::Error)]
-#[error("pipeline at {fps} fps: {reason}")]
+#[error("pipeline {label}: {reason}")]
 pub struct PipelineError {
-    /// Frame rate of the run.
-    pub fps: f64,
+    /// The variant's label.
+    pub label: String,
     /// What went wrong.
     pub reason: String,
 }
@@ -123,7 +158,7 @@ pub fn run(
     progress: &dyn Fn(&str),
 ) -> Result<PipelineOutcome, PipelineError> {
     let fail = |reason: String| PipelineError {
-        fps: req.fps,
+        label: req.variant.label(),
         reason,
     };
     std::fs::create_dir_all(&req.out_dir).map_err(|e| fail(format!("create output: {e}")))?;
@@ -138,6 +173,9 @@ pub fn run(
     cmd.arg("run").arg(&req.config).arg("--out").arg(&run_dir);
     for o in req.overrides() {
         cmd.arg("--set").arg(o);
+    }
+    if let Some(priority) = req.variant.rt_priority {
+        set_fifo_on_exec(&mut cmd, priority);
     }
     cmd.env(keepsight_ipc::IPC_BASE_ENV, &req.ipc_base)
         .stdin(Stdio::null())
@@ -164,13 +202,32 @@ pub fn run(
         serde_json::from_str(&text).map_err(|e| fail(format!("summary.json: {e}")))?;
     let seen: Observation = counted.map_err(|e| fail(format!("frame observer: {e}")))?;
     Ok(PipelineOutcome {
-        fps: req.fps,
+        variant: req.variant,
         image: image.to_owned(),
         summary,
         frames: seen.counts,
         capture_to_frame_published: seen.capture_to_frame_published,
         frame_published_to_pose: seen.frame_published_to_pose,
     })
+}
+
+/// Makes the spawned process (and so every service it starts) run under SCHED_FIFO.
+fn set_fifo_on_exec(cmd: &mut Command, priority: i32) {
+    use std::os::unix::process::CommandExt;
+    // SAFETY: the closure runs between fork and exec and only calls sched_setscheduler, which
+    // is async-signal-safe; it allocates nothing.
+    unsafe {
+        cmd.pre_exec(move || {
+            let param = libc::sched_param {
+                sched_priority: priority,
+            };
+            if libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) == 0 {
+                Ok(())
+            } else {
+                Err(std::io::Error::last_os_error())
+            }
+        });
+    }
 }
 
 fn wait_child(
@@ -198,8 +255,8 @@ fn wait_child(
         if last_note.elapsed() >= Duration::from_secs(1) {
             last_note = Instant::now();
             progress(&format!(
-                "pipeline {} fps: {:.0} s of {:.0} s (+ start-up)",
-                req.fps,
+                "pipeline {}: {:.0} s of {:.0} s (+ start-up)",
+                req.variant.label(),
                 started.elapsed().as_secs_f64(),
                 req.duration_s
             ));
@@ -210,8 +267,10 @@ fn wait_child(
 
 /// The measurements of one pipeline run.
 pub fn measurements(o: &PipelineOutcome) -> Vec<Measurement> {
+    let label = o.variant.label();
     let params = |hop: Option<&str>| Params {
-        fps: Some(o.fps),
+        fps: Some(o.variant.fps),
+        scheduling: Some(o.variant.scheduling()),
         hop: hop.map(str::to_owned),
         image: Some(o.image.clone()),
         ..Params::default()
@@ -220,7 +279,7 @@ pub fn measurements(o: &PipelineOutcome) -> Vec<Measurement> {
     for hop in ids::HOPS {
         if let Some(Some(h)) = o.summary.latency.get(hop) {
             v.push(Measurement::distribution(
-                ids::pipeline_hop(o.fps, hop),
+                ids::pipeline_hop(&label, hop),
                 Part::Pipeline,
                 "ns",
                 hop_description(hop),
@@ -244,7 +303,7 @@ pub fn measurements(o: &PipelineOutcome) -> Vec<Measurement> {
     for (name, stats, description) in split {
         if let Some(stats) = stats {
             v.push(Measurement::distribution(
-                ids::pipeline_hop(o.fps, name),
+                ids::pipeline_hop(&label, name),
                 Part::Pipeline,
                 "ns",
                 description,
@@ -286,7 +345,7 @@ pub fn measurements(o: &PipelineOutcome) -> Vec<Measurement> {
     ];
     for (name, unit, description, value) in scalars {
         v.push(Measurement::scalar(
-            ids::pipeline_scalar(o.fps, name),
+            ids::pipeline_scalar(&label, name),
             Part::Pipeline,
             unit,
             description,
@@ -332,7 +391,10 @@ mod tests {
                         "pose_to_command": null}}"#;
         let summary: RunSummary = serde_json::from_str(text).unwrap();
         let o = PipelineOutcome {
-            fps: 30.0,
+            variant: Variant {
+                fps: 30.0,
+                rt_priority: None,
+            },
             image: "640x480".into(),
             summary,
             frames: FrameCounts {
@@ -365,7 +427,10 @@ mod tests {
         let r = PipelineRequest {
             exe: "k".into(),
             config: "c".into(),
-            fps: 120.0,
+            variant: Variant {
+                fps: 120.0,
+                rt_priority: Some(RT_PRIORITY),
+            },
             duration_s: 3.0,
             out_dir: "o".into(),
             ipc_base: "i".into(),

@@ -55,7 +55,7 @@ pub fn evaluate(b: &BenchFile) -> Vec<Target> {
     v.push(Target::evaluate(
         "end-to-end-p99-30fps",
         "capture -> command p99 at 640x480, 30 fps, realtime closed loop: at most 2 ms".into(),
-        b.stats(&ids::pipeline_hop(30.0, "capture_to_command"))
+        b.stats(&ids::pipeline_hop("30fps", "capture_to_command"))
             .map(|s| s.p99),
         "ns",
         "<=",
