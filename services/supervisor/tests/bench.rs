@@ -149,15 +149,15 @@ fn quick_bench_writes_complete_valid_outputs() {
             "frames_without_command",
         ] {
             assert_scalar(
-                measurement(ms, &format!("pipeline/{fps}fps/{counter}")),
+                measurement(ms, &format!("pipeline/{fps}/{counter}")),
                 "frames",
             );
         }
         assert_scalar(
-            measurement(ms, &format!("pipeline/{fps}fps/achieved_fps")),
+            measurement(ms, &format!("pipeline/{fps}/achieved_fps")),
             "frames/s",
         );
-        let captured = measurement(ms, &format!("pipeline/{fps}fps/frames_captured"));
+        let captured = measurement(ms, &format!("pipeline/{fps}/frames_captured"));
         assert!(captured["value"].as_f64().unwrap() > 0.0);
     }
     for op in COMPUTE_OPS {
