@@ -14,9 +14,10 @@ const HOPS: [&str; 6] = [
     "capture_to_command",
     "command_to_applied",
 ];
-const COMPUTE_OPS: [&str; 6] = [
+const COMPUTE_OPS: [&str; 7] = [
     "render_frame",
     "detect_and_pose",
+    "detect_and_pose_after_idle",
     "detect_and_pose_full_search",
     "controller_step",
     "plant_step",
@@ -164,7 +165,7 @@ fn quick_bench_writes_complete_valid_outputs() {
         assert_distribution(measurement(ms, &format!("compute/{op}")), "ns");
     }
     let targets = b["targets"].as_array().unwrap();
-    assert_eq!(targets.len(), 7);
+    assert_eq!(targets.len(), if rt { 8 } else { 7 });
     for t in targets {
         assert!(t["measured"].as_f64().is_some(), "target measured: {t}");
         assert!(t["met"].is_boolean(), "{t}");

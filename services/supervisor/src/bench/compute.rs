@@ -22,6 +22,9 @@ pub struct ComputeTimes {
     /// The same on a frame after `reset()`: no tracking window, the whole image searched
     /// (the estimator's start and its cost after losing the landmark).
     pub detect_and_pose_full_search: NsHistogram,
+    /// The same after sleeping one camera period, as the service does between frames
+    /// (caches and the idle CPU gone cold; the frame rendered just before).
+    pub detect_and_pose_after_idle: NsHistogram,
     /// The very first frame of the run (cold: allocations, caches, full search), ns.
     pub detect_and_pose_first_frame_ns: Option<u64>,
     /// One controller update (the controller's work per pose).
@@ -89,6 +92,26 @@ pub fn measure(config: &Config, frames: u64) -> Result<ComputeTimes, String> {
         plant.apply_command(out.v_mps, out.omega_radps, t_ns);
         estimator.on_command(out.v_mps, out.omega_radps, t_ns);
     }
+    // After idling one camera period: the service's situation at 30 fps.
+    let period = std::time::Duration::from_nanos(period_ns);
+    for k in 0..(frames / 10).max(10) {
+        let state = plant.state();
+        let request = FrameRequest {
+            seq: frames + k,
+            capture_time_ns: state.time_ns,
+            pose: state.pose,
+            motion: RobotMotion::default(),
+        };
+        std::thread::sleep(period);
+        let rendered = camera
+            .render_into(&request, &mut pixels, w)
+            .map_err(|e| e.to_string())?;
+        let t0 = Instant::now();
+        std::hint::black_box(estimator.estimate(&pixels, &rendered.header));
+        t.detect_and_pose_after_idle
+            .record_ns(t0.elapsed().as_nanos() as u64);
+        last_header = Some(rendered.header);
+    }
     // Full-image search: the last frame again, each time after forgetting the track.
     for _ in 0..(frames / 10).max(10) {
         estimator.reset();
@@ -118,7 +141,7 @@ pub fn measurements(t: &ComputeTimes, image: &str) -> Vec<Measurement> {
         image: Some(image.to_owned()),
         ..Params::default()
     };
-    let ops: [(&str, &NsHistogram, &str); 6] = [
+    let ops: [(&str, &NsHistogram, &str); 7] = [
         (
             "render_frame",
             &t.render_frame,
@@ -128,6 +151,11 @@ pub fn measurements(t: &ComputeTimes, image: &str) -> Vec<Measurement> {
             "detect_and_pose",
             &t.detect_and_pose,
             "pose estimator: LED detection, centroids, homography/IPPE pose, EKF on one frame",
+        ),
+        (
+            "detect_and_pose_after_idle",
+            &t.detect_and_pose_after_idle,
+            "pose estimator after sleeping one camera period (cold caches, as in the service at 30 fps)",
         ),
         (
             "detect_and_pose_full_search",
@@ -191,6 +219,7 @@ mod tests {
         assert_eq!(t.detect_and_pose.count(), 5);
         assert_eq!(t.plant_step.count(), 4);
         assert_eq!(t.detect_and_pose_full_search.count(), 10);
+        assert_eq!(t.detect_and_pose_after_idle.count(), 10);
         let m = measurements(&t, "640x480");
         assert_eq!(m.len(), ids::COMPUTE_OPS.len() + 1);
         assert!(m.iter().all(|x| x.is_complete()));

@@ -22,9 +22,10 @@ pub const FRAME_COUNTERS: [&str; 3] = [
 ];
 
 /// Compute operations (distributions, unit `ns`).
-pub const COMPUTE_OPS: [&str; 6] = [
+pub const COMPUTE_OPS: [&str; 7] = [
     "render_frame",
     "detect_and_pose",
+    "detect_and_pose_after_idle",
     "detect_and_pose_full_search",
     "controller_step",
     "plant_step",

@@ -61,6 +61,16 @@ pub fn evaluate(b: &BenchFile) -> Vec<Target> {
         "<=",
         2_000_000.0,
     ));
+    if let Some(rt) = b.stats(&ids::pipeline_hop("30fps-rt", "capture_to_command")) {
+        v.push(Target::evaluate(
+            "end-to-end-p99-30fps-rt",
+            "the same under SCHED_FIFO (other load cannot delay the pipeline): at most 2 ms".into(),
+            Some(rt.p99),
+            "ns",
+            "<=",
+            2_000_000.0,
+        ));
+    }
     v
 }
 
