@@ -36,43 +36,37 @@ fn kill_and_recover(service: &str) -> serde_json::Value {
     s
 }
 
-#[test]
-fn killed_controller_stops_the_robot_within_the_watchdog_and_is_restarted() {
-    let s = kill_and_recover("controller");
-    let watchdog_ms = 200.0;
-    let step_ms = 1.0;
+/// Kills `service` (see [`kill_and_recover`]) and checks the robot stood still within
+/// `max_stop_ms` of the kill.
+fn assert_stops_within(service: &str, max_stop_ms: f64) {
+    let s = kill_and_recover(service);
     let latency = s["max_stop_latency_ms"]
         .as_f64()
         .expect("the robot stopped");
     assert!(
-        latency <= watchdog_ms + step_ms,
-        "stopped {latency} ms after the kill"
+        latency <= max_stop_ms,
+        "{service}: stopped {latency} ms after the kill"
     );
+}
+
+/// The controller's pose timeout (150 ms) + braking from at most 0.3 m/s at 2 m/s^2
+/// (150 ms) + a frame (34 ms) + scheduling slack (50 ms).
+const HOLD_STOP_MS: f64 = 150.0 + 150.0 + 34.0 + 50.0;
+
+#[test]
+fn killed_controller_stops_the_robot_within_the_watchdog_and_is_restarted() {
+    // plant.watchdog_ms + one plant step.
+    assert_stops_within("controller", 200.0 + 1.0);
 }
 
 #[test]
 fn killed_pose_estimator_makes_the_controller_hold() {
-    let s = kill_and_recover("pose-estimator");
-    // pose_timeout_ms (150) + braking from at most 0.3 m/s at 2 m/s^2 (150 ms) + a frame.
-    let latency = s["max_stop_latency_ms"]
-        .as_f64()
-        .expect("the robot stopped");
-    assert!(
-        latency < 150.0 + 150.0 + 34.0 + 50.0,
-        "stopped {latency} ms after the kill"
-    );
+    assert_stops_within("pose-estimator", HOLD_STOP_MS);
 }
 
 #[test]
 fn killed_camera_makes_the_controller_hold() {
-    let s = kill_and_recover("camera");
-    let latency = s["max_stop_latency_ms"]
-        .as_f64()
-        .expect("the robot stopped");
-    assert!(
-        latency < 150.0 + 150.0 + 34.0 + 50.0,
-        "stopped {latency} ms after the kill"
-    );
+    assert_stops_within("camera", HOLD_STOP_MS);
 }
 
 #[test]

@@ -92,15 +92,23 @@ pub fn sweep_map(path: &Path, config: &Config, rows: &[SweepRow]) -> Result<(), 
             .label(format!("{label} ({})", chosen.len()))
             .legend(move |(x, y)| Circle::new((x + 10, y), 4, color.filled()));
     }
+    draw_legend(&mut chart).map_err(|e| err(&e))?;
+    root.present().map_err(|e| err(&e))?;
+    Ok(())
+}
+
+/// Draws the series legend in the upper right corner of a world map.
+pub fn draw_legend<'a, 'b>(chart: &mut WorldChart<'a, 'b>) -> Result<(), String>
+where
+    'b: 'a,
+{
     chart
         .configure_series_labels()
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK.mix(0.3))
         .position(SeriesLabelPosition::UpperRight)
         .draw()
-        .map_err(|e| err(&e))?;
-    root.present().map_err(|e| err(&e))?;
-    Ok(())
+        .map_err(|e| e.to_string())
 }
 
 /// A chart over the world plane, metres.

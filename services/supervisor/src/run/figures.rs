@@ -1,7 +1,7 @@
 //! `trajectory.svg` (path, annulus, switching surfaces, landmark, FOV wedges at intervals)
 //! and `errors.svg` (e_r and e_theta over time), like the paper's Fig. 6.
 
-use crate::plot::{PlotError, draw_scene};
+use crate::plot::{PlotError, draw_legend, draw_scene};
 use crate::trajectory::TrajectoryRow;
 use keepsight_config::Config;
 use plotters::prelude::*;
@@ -72,13 +72,7 @@ pub fn trajectory_svg(
             .label("start")
             .legend(|(x, y)| Circle::new((x + 10, y), 4, RED.filled()));
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK.mix(0.3))
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()
-        .map_err(|e| err(&e))?;
+    draw_legend(&mut chart).map_err(|e| err(&e))?;
     root.present().map_err(|e| err(&e))
 }
 
