@@ -106,9 +106,9 @@ fn machine(s: &mut String, b: &BenchFile) {
     );
     let _ = writeln!(
         s,
-        "| before | load avg 1 min | busy CPUs | steal | busiest processes |"
+        "| before | load avg 1 min | busy CPUs | steal | busiest processes | waited for quiet |"
     );
-    let _ = writeln!(s, "|---|---|---|---|---|");
+    let _ = writeln!(s, "|---|---|---|---|---|---|");
     for l in &b.load {
         let top: Vec<String> = l
             .top
@@ -118,12 +118,13 @@ fn machine(s: &mut String, b: &BenchFile) {
             .collect();
         let _ = writeln!(
             s,
-            "| {} | {:.2} | {:.2} | {:.1} % | {} |",
+            "| {} | {:.2} | {:.2} | {:.1} % | {} | {:.0} s |",
             l.part,
             l.loadavg_1m,
             l.busy_cpus,
             l.steal_fraction * 100.0,
-            top.join(", ")
+            top.join(", "),
+            l.waited_s.max(0.0)
         );
     }
     if !b.warnings.is_empty() {

@@ -45,6 +45,8 @@ pub struct BenchOptions {
     pub exe: PathBuf,
     /// The command line, for the report.
     pub command: String,
+    /// Before each part, wait up to this long for other load to settle.
+    pub wait_quiet: Duration,
 }
 
 /// Why the bench failed.
@@ -170,7 +172,19 @@ pub fn run(opts: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchFile, Be
         progress(&format!(
             "checking the machine's load before the {part} part ..."
         ));
-        let s = sysload::sample(part, plan.load_window, bench.machine.logical_cpus);
+        let waited = Instant::now();
+        let mut s = sysload::sample(part, plan.load_window, bench.machine.logical_cpus);
+        while s.warning.is_some() && waited.elapsed() < opts.wait_quiet {
+            progress(&format!(
+                "other load keeps {:.2} CPUs busy; waiting for it to settle ({:.0} of {:.0} s) ...",
+                s.busy_cpus,
+                waited.elapsed().as_secs_f64(),
+                opts.wait_quiet.as_secs_f64()
+            ));
+            std::thread::sleep(Duration::from_secs(2));
+            s = sysload::sample(part, plan.load_window, bench.machine.logical_cpus);
+        }
+        s.waited_s = waited.elapsed().as_secs_f64() - s.window_s;
         if let Some(w) = &s.warning {
             progress(&format!("WARNING: {w}"));
             bench.warnings.push(w.clone());

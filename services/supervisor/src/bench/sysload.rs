@@ -27,6 +27,9 @@ pub struct LoadSample {
     pub top: Vec<ProcessLoad>,
     /// Set when the other load exceeds [`BUSY_CPUS_WARNING`].
     pub warning: Option<String>,
+    /// Time spent waiting for the load to settle before this sample, seconds.
+    #[serde(default)]
+    pub waited_s: f64,
 }
 
 /// One process's CPU use over the window.
@@ -172,6 +175,7 @@ pub fn sample(part: &str, window: Duration, logical_cpus: usize) -> LoadSample {
         steal_fraction: steal / total,
         top,
         warning,
+        waited_s: 0.0,
     }
 }
 

@@ -20,6 +20,9 @@ pub struct BenchArgs {
     /// Scenario config of the pipeline part (default: the built-in paper scenario).
     #[arg(long)]
     pub config: Option<PathBuf>,
+    /// Before each part, wait up to SECONDS for other load (e.g. builds) to settle.
+    #[arg(long, value_name = "SECONDS", default_value_t = 0.0)]
+    pub wait_quiet: f64,
 }
 
 /// Arguments of the hidden `bench-peer` (the subscriber process of a transport case).
@@ -53,6 +56,7 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode, CliError> {
         config: args.config.clone(),
         exe,
         command,
+        wait_quiet: std::time::Duration::from_secs_f64(args.wait_quiet.max(0.0)),
     };
     let progress = |line: &str| {
         let mut err = std::io::stderr().lock();
