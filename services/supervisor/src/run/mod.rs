@@ -239,18 +239,21 @@ fn supervise(
         .collect();
     let mut progress = Progress::new(config.supervisor.progress);
     let deadline = Duration::from_secs_f64(config.supervisor.topic_deadline_ms * 1e-3);
-    let mut last_state_wall = Instant::now();
     let mut stop: Option<StopReason> = None;
-    let mut stall_warned = false;
+    // Deadline misses in a row per input (reset when it delivers), for warnings and stalls.
+    let mut silent_periods = [0u32; 4];
     let mut last_liveness = Instant::now();
     let file_source = config.camera.backend == keepsight_config::CameraBackend::File;
     let inputs = [
-        WaitInput::new(&states),
-        WaitInput::new(&commands),
-        WaitInput::new(&poses),
-        WaitInput::new(&status),
+        WaitInput::with_deadline(&states, deadline),
+        WaitInput::with_deadline(&commands, deadline),
+        WaitInput::with_deadline(&poses, deadline),
+        WaitInput::with_deadline(&status, deadline),
     ];
     let exit = run_wait_loop(&inputs, Some(Duration::from_millis(20)), |wake| {
+        if let Wake::Data(i) = wake {
+            silent_periods[i] = 0;
+        }
         match wake {
             Wake::Data(0) => {
                 let _ = states.drain(|s| {
@@ -260,8 +263,6 @@ fn supervise(
                         f.observe(s);
                     }
                 });
-                last_state_wall = Instant::now();
-                stall_warned = false;
             }
             Wake::Data(1) => {
                 let _ = commands.drain(|c| recorder.on_command(c));
@@ -288,25 +289,30 @@ fn supervise(
                 } else if t_s >= config.scenario.time_limit_s {
                     stop = Some(StopReason::TimeLimit);
                 }
-                let silent = last_state_wall.elapsed();
-                if silent > deadline && !stall_warned {
-                    tracing::warn!(
-                        topic = topics::PLANT_STATE,
-                        silent_ms = silent.as_millis() as u64,
-                        "topic missed its deadline"
-                    );
-                    stall_warned = true;
-                }
-                if silent > deadline * 5 && services.iter().all(|s| s.child.is_some()) {
-                    stop = Some(StopReason::Stalled);
-                }
                 if last_liveness.elapsed() >= LIVENESS_PERIOD {
                     last_liveness = Instant::now();
                     check_node_liveness(ns, &mut services);
                 }
                 progress.show(&recorder, wall_start);
             }
-            Wake::Deadline(_) | Wake::PublisherDied(_) => {}
+            Wake::Deadline(i) => {
+                silent_periods[i] += 1;
+                recorder.deadline_misses[i] += 1;
+                if silent_periods[i] == 1 {
+                    tracing::warn!(
+                        topic = inputs[i].source.topic_name(),
+                        deadline_ms = deadline.as_millis() as u64,
+                        "topic missed its deadline"
+                    );
+                }
+                // No plant state for five deadlines while every service runs: stalled.
+                if i == 0 && silent_periods[0] >= 5 && services.iter().all(|s| s.child.is_some()) {
+                    stop = Some(StopReason::Stalled);
+                }
+            }
+            Wake::PublisherDied(i) => {
+                tracing::warn!(topic = inputs[i].source.topic_name(), "a publisher died");
+            }
         }
         if stop.is_some() {
             ControlFlow::Break(())

@@ -34,6 +34,9 @@ pub struct Recorder {
     pub commands_received: u64,
     /// Sequence gaps seen by the recorder, per topic (lost or skipped messages).
     pub gaps: Gaps,
+    /// Missed `supervisor.topic_deadline_ms` deadlines of plant/state, control/command,
+    /// vision/pose and control/status.
+    pub deadline_misses: [u64; 4],
     last_state_seq: Option<u64>,
     last_command_seq: Option<u64>,
     last_pose_frame: Option<u64>,

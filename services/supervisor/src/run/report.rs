@@ -64,6 +64,8 @@ pub struct Summary {
     pub latency: PipelineLatencySummary,
     /// Sequence gaps per topic (frames the estimator skipped, messages lost).
     pub gaps: crate::run::recorder::Gaps,
+    /// Times each topic was silent for `supervisor.topic_deadline_ms`.
+    pub topic_deadline_misses: BTreeMap<String, u64>,
     /// CPU use of each process over the run's wall time, percent of one core (the
     /// supervisor's includes its own start-up and report writing).
     pub cpu_percent_by_service: BTreeMap<String, f64>,
@@ -114,6 +116,16 @@ impl Summary {
             latency: recorder.latency.summary(),
             cpu_percent_by_service,
             gaps: recorder.gaps,
+            topic_deadline_misses: [
+                keepsight_msgs::topics::PLANT_STATE,
+                keepsight_msgs::topics::CONTROL_COMMAND,
+                keepsight_msgs::topics::VISION_POSE,
+                keepsight_msgs::topics::CONTROL_STATUS,
+            ]
+            .iter()
+            .zip(recorder.deadline_misses)
+            .map(|(t, n)| (t.to_string(), n))
+            .collect(),
         }
     }
 }
