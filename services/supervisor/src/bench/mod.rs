@@ -186,8 +186,7 @@ pub fn run(opts: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchFile, Be
         }
         s.waited_s = waited.elapsed().as_secs_f64() - s.window_s;
         if let Some(w) = &s.warning {
-            progress(&format!("WARNING: {w}"));
-            bench.warnings.push(w.clone());
+            warn(bench, progress, w.clone());
         }
         bench.load.push(s);
     };
@@ -231,7 +230,7 @@ pub fn run(opts: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchFile, Be
                 ));
                 bench.measurements.extend(pipeline::measurements(&o));
             }
-            Err(e) => bench.warnings.push(e.to_string()),
+            Err(e) => warn(&mut bench, progress, e.to_string()),
         }
     }
 
@@ -242,7 +241,7 @@ pub fn run(opts: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchFile, Be
     ));
     match compute::measure(&config, plan.compute_frames) {
         Ok(t) => bench.measurements.extend(compute::measurements(&t, &image)),
-        Err(e) => bench.warnings.push(format!("compute: {e}")),
+        Err(e) => warn(&mut bench, progress, format!("compute: {e}")),
     }
     let _ = std::fs::remove_dir_all(&base);
     let _ = std::fs::remove_dir_all(&transport_base);
@@ -251,9 +250,9 @@ pub fn run(opts: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchFile, Be
     bench.comparisons = targets::compare_with_iceoryx2(&bench);
     bench.duration_s = wall.elapsed().as_secs_f64();
     let missing = missing_measurements(&bench, &plan);
-    bench
-        .warnings
-        .extend(missing.iter().map(|id| format!("missing measurement {id}")));
+    for id in &missing {
+        warn(&mut bench, progress, format!("missing measurement {id}"));
+    }
     write_outputs(out, &bench, &opts.command)?;
     if missing.is_empty() {
         Ok(bench)
@@ -299,12 +298,13 @@ fn run_transport(
                     pinning.note = format!("subscriber pinning failed: {e}");
                 }
                 if o.peer.corrupt > 0 || o.resends > 0 {
-                    bench.warnings.push(format!(
+                    let w = format!(
                         "{}: {} corrupt messages, {} resends",
                         case.label(),
                         o.peer.corrupt,
                         o.resends
-                    ));
+                    );
+                    warn(bench, progress, w);
                 }
                 if let Some(s) = o.peer.latency_ns {
                     progress(&format!(
@@ -319,19 +319,27 @@ fn run_transport(
                 }
                 outcomes.push(o);
             }
-            Err(e) => bench.warnings.push(format!("{}: {e}", case.label())),
+            Err(e) => warn(bench, progress, format!("{}: {e}", case.label())),
         }
     }
     pinning.subscriber_pinned = env.subscriber_core.is_some() && subscribers_pinned;
     if let Some(mask) = saved
         && let Err(e) = affinity::restore(&mask)
     {
-        bench
-            .warnings
-            .push(format!("could not restore the CPU mask: {e}"));
+        warn(
+            bench,
+            progress,
+            format!("could not restore the CPU mask: {e}"),
+        );
     }
     bench.pinning = pinning;
     outcomes
+}
+
+/// Records a warning in `bench.json` and shows it.
+fn warn(bench: &mut BenchFile, progress: &dyn Fn(&str), warning: String) {
+    progress(&format!("WARNING: {warning}"));
+    bench.warnings.push(warning);
 }
 
 /// Every measurement id a complete run of `plan` has.
