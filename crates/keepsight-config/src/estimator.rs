@@ -110,7 +110,12 @@ impl EstimatorConfig {
         v.check(
             self.max_led_pair_flux_ratio.is_finite() && self.max_led_pair_flux_ratio >= 1.0,
             "estimator.max_led_pair_flux_ratio",
-            || format!("must be a finite ratio >= 1, got {}", self.max_led_pair_flux_ratio),
+            || {
+                format!(
+                    "must be a finite ratio >= 1, got {}",
+                    self.max_led_pair_flux_ratio
+                )
+            },
         );
         v.positive(
             "estimator.max_reprojection_error_px",
