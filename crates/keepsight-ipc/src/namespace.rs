@@ -15,6 +15,10 @@ pub const DEFAULT_IPC_BASE: &str = "/tmp/keepsight";
 /// Where iceoryx2 puts its shared-memory segments on Linux.
 pub const SHM_DIR: &str = "/dev/shm";
 const CONTRACT_FILE: &str = "keepsight-contract";
+/// Longest `root dir + 2 x run id` (bytes) that keeps iceoryx2's Unix-socket paths under the
+/// kernel's 108-byte limit: the run id appears in the root path and in the socket prefix
+/// (measured: 64 works, 68 fails with `ResourceCreationFailed`).
+const MAX_SOCKET_NAME_BUDGET: usize = 64;
 
 /// A node seen in a namespace.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -64,6 +68,21 @@ impl RunNamespace {
         Self::new(&id)
     }
 
+    /// A fresh run id for process `pid`: `run-<pid>-<6 base-36 digits of the clock>`, short
+    /// enough for iceoryx2's socket paths.
+    pub fn fresh_run_id(pid: u32) -> String {
+        let ms = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_millis() as u64);
+        let mut n = ms % 36u64.pow(6);
+        let mut digits = [b'0'; 6];
+        for d in digits.iter_mut().rev() {
+            *d = b"0123456789abcdefghijklmnopqrstuvwxyz"[(n % 36) as usize];
+            n /= 36;
+        }
+        format!("run-{pid}-{}", String::from_utf8_lossy(&digits))
+    }
+
     /// The namespace of `run_id` with its root under `base`.
     pub fn with_base(run_id: &str, base: &StdPath) -> Result<Self, IpcError> {
         let invalid = |reason: &str| IpcError::InvalidRunId {
@@ -78,6 +97,15 @@ impl RunNamespace {
             .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
         {
             return Err(invalid("may contain only letters, digits, '_' and '-'"));
+        }
+        let budget = base.as_os_str().len() + 2 * run_id.len();
+        if budget > MAX_SOCKET_NAME_BUDGET {
+            return Err(invalid(&format!(
+                "together with the IPC directory `{}` it makes iceoryx2's Unix-socket paths too long \
+                 ({budget} > {MAX_SOCKET_NAME_BUDGET} bytes of directory + 2 x run id); use a shorter \
+                 {IPC_BASE_ENV} (e.g. /tmp/ks) or run id",
+                base.display()
+            )));
         }
         let prefix = format!("ks_{run_id}_");
         let root = base.join(run_id);
@@ -262,5 +290,44 @@ impl RunNamespace {
             }
         }
         removed
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn run_ids_are_checked() {
+        let base = std::path::Path::new("/tmp/keepsight");
+        assert!(RunNamespace::with_base("ok_id-1", base).is_ok());
+        for bad in ["", "has space", "semi;colon", &"x".repeat(49)] {
+            assert!(RunNamespace::with_base(bad, base).is_err(), "{bad:?}");
+        }
+    }
+
+    #[test]
+    fn fresh_run_ids_fit_the_default_directory_for_any_pid() {
+        let id = RunNamespace::fresh_run_id(4_194_304);
+        assert!(id.starts_with("run-4194304-") && id.len() == 18, "{id}");
+        assert!(RunNamespace::with_base(&id, std::path::Path::new(DEFAULT_IPC_BASE)).is_ok());
+    }
+
+    #[test]
+    fn too_long_a_directory_is_refused_with_the_reason() {
+        let long = std::path::Path::new("/tmp/a-rather-long-directory-for-ipc");
+        let e = RunNamespace::with_base("run-4194304-abcdef", long)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("too long") && e.contains(IPC_BASE_ENV), "{e}");
+    }
+
+    #[test]
+    fn namespaces_are_isolated_by_prefix_and_root() {
+        let base = std::path::Path::new("/tmp/keepsight");
+        let a = RunNamespace::with_base("a", base).unwrap();
+        let b = RunNamespace::with_base("b", base).unwrap();
+        assert_ne!(a.prefix(), b.prefix());
+        assert_ne!(a.root(), b.root());
     }
 }

@@ -153,14 +153,10 @@ pub fn run(request: &RunRequest, config: &Config) -> Result<Summary, RunError> {
         })?;
         launches.push((kind, program));
     }
-    let run_id = format!(
-        "run-{}-{}",
-        std::process::id(),
-        std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map_or(0, |d| d.as_millis())
-    );
-    let ns = RunNamespace::new(&run_id).map_err(|e| RunError::Failed(e.to_string()))?;
+    let run_id = RunNamespace::fresh_run_id(std::process::id());
+    // A run id is always valid; what can fail is a KEEPSIGHT_IPC_DIR too long for sockets.
+    let ns = RunNamespace::new(&run_id)
+        .map_err(|e| RunError::Rejected(format!("{}: {e}", keepsight_ipc::IPC_BASE_ENV)))?;
     let stale = ns.remove_stale_runs();
     if !stale.is_empty() {
         tracing::info!(runs = ?stale, "removed shared memory of dead earlier runs");
