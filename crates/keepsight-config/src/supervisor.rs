@@ -80,6 +80,10 @@ pub struct SupervisorConfig {
     pub topic_deadline_ms: f64,
     /// Show the live progress line on stderr.
     pub progress: bool,
+    /// SCHED_FIFO priority (1-99) for every service process, as on a robot's onboard
+    /// computer; 0 keeps the default scheduler. Needs CAP_SYS_NICE (or root); without it the
+    /// run warns and uses the default scheduler.
+    pub realtime_priority: u32,
     /// Per-service restart settings.
     pub restart: RestartTable,
 }
@@ -90,6 +94,7 @@ impl Default for SupervisorConfig {
             ready_timeout_ms: 10_000.0,
             topic_deadline_ms: 2_000.0,
             progress: true,
+            realtime_priority: 0,
             restart: RestartTable::default(),
         }
     }
@@ -99,6 +104,16 @@ impl SupervisorConfig {
     pub(crate) fn validate(&self, v: &mut Validator) {
         v.positive("supervisor.ready_timeout_ms", self.ready_timeout_ms);
         v.positive("supervisor.topic_deadline_ms", self.topic_deadline_ms);
+        v.check(
+            self.realtime_priority <= 99,
+            "supervisor.realtime_priority",
+            || {
+                format!(
+                    "must be 0 (default scheduler) or a SCHED_FIFO priority 1-99, got {}",
+                    self.realtime_priority
+                )
+            },
+        );
         for (name, r) in [
             ("camera", &self.restart.camera),
             ("pose-estimator", &self.restart.pose_estimator),

@@ -115,3 +115,9 @@ fn missing_file_is_named() {
     assert_eq!(e.file, "/nonexistent/k.toml");
     assert_eq!(e.key, "(file)");
 }
+
+#[test]
+fn realtime_priority_above_99_is_rejected() {
+    let e = err("[supervisor]\nrealtime_priority = 120\n", &[]);
+    assert_eq!(e.key, "supervisor.realtime_priority");
+}

@@ -194,6 +194,16 @@ fn supervise(
     }
     args.push("--run-id".into());
     args.push(ns.run_id().to_owned());
+    let fifo_priority = match config.supervisor.realtime_priority {
+        0 => None,
+        p => match crate::bench::affinity::fifo_permitted() {
+            Ok(()) => Some(p as i32),
+            Err(e) => {
+                tracing::warn!(priority = p, error = %e, "SCHED_FIFO not permitted (needs CAP_SYS_NICE); services use the default scheduler");
+                None
+            }
+        },
+    };
     let mut services: Vec<Supervised> = launches
         .into_iter()
         .map(|(kind, program)| Supervised {
@@ -203,6 +213,7 @@ fn supervise(
                 args: args.clone(),
                 log: logs.join(format!("{}.log", kind.name())),
                 env: vec![(keepsight_ipc::RUN_ID_ENV.into(), ns.run_id().to_owned())],
+                fifo_priority,
             },
             child: None,
             ready: false,

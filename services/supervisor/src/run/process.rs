@@ -19,6 +19,8 @@ pub struct Launch {
     pub log: PathBuf,
     /// Extra environment variables.
     pub env: Vec<(String, String)>,
+    /// SCHED_FIFO priority for the child (`None`: the default scheduler).
+    pub fifo_priority: Option<i32>,
 }
 
 /// Starts `launch` as a child that dies with this process.
@@ -36,9 +38,18 @@ pub fn spawn(launch: &Launch) -> std::io::Result<Child> {
         .stderr(log_err);
     // SAFETY: only async-signal-safe libc calls between fork and exec.
     let parent = unsafe { libc::getpid() };
+    let fifo = launch.fifo_priority;
     unsafe {
         cmd.pre_exec(move || {
             libc::setpgid(0, 0);
+            if let Some(priority) = fifo {
+                let param = libc::sched_param {
+                    sched_priority: priority,
+                };
+                if libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) != 0 {
+                    return Err(std::io::Error::last_os_error());
+                }
+            }
             if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL) != 0 {
                 return Err(std::io::Error::last_os_error());
             }
