@@ -61,15 +61,6 @@ pub enum StartError {
     Ipc(#[from] keepsight_ipc::IpcError),
 }
 
-impl StartError {
-    /// The process exit code for this error.
-    pub fn exit_code(&self) -> ExitCode {
-        match self {
-            StartError::Config(_) => ExitCode::from(EXIT_BAD_INPUT),
-            StartError::Ipc(_) => ExitCode::from(EXIT_FAILURE),
-        }
-    }
-}
 
 /// Installs the `tracing` subscriber (filter from `RUST_LOG`, default `info`, on stderr) and
 /// routes iceoryx2's log records into it.
@@ -105,6 +96,7 @@ pub fn start(name: &str, args: &ServiceArgs) -> ServiceContext {
         Ok(ctx) => ctx,
         Err(e) => {
             eprintln!("keepsight-{name}: {e}");
+            // Bad config is bad input; failing to join the namespace is a run-time failure.
             let code = match e {
                 StartError::Config(_) => EXIT_BAD_INPUT,
                 StartError::Ipc(_) => EXIT_FAILURE,
