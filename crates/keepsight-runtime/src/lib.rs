@@ -61,7 +61,6 @@ pub enum StartError {
     Ipc(#[from] keepsight_ipc::IpcError),
 }
 
-
 /// Installs the `tracing` subscriber (filter from `RUST_LOG`, default `info`, on stderr) and
 /// routes iceoryx2's log records into it.
 pub fn init_logging() {
@@ -88,14 +87,15 @@ pub fn try_start(name: &str, args: &ServiceArgs) -> Result<ServiceContext, Start
     })
 }
 
-/// Like [`try_start`], but on failure prints one line naming the problem and exits
-/// (code 2 for bad input, 1 otherwise). Also initializes logging.
-pub fn start(name: &str, args: &ServiceArgs) -> ServiceContext {
+/// Like [`try_start`] for node `name`, but on failure prints one line naming the problem
+/// (prefixed with `binary`) and exits (code 2 for bad input, 1 otherwise). Also initializes
+/// logging.
+pub fn start(binary: &str, name: &str, args: &ServiceArgs) -> ServiceContext {
     init_logging();
     match try_start(name, args) {
         Ok(ctx) => ctx,
         Err(e) => {
-            eprintln!("keepsight-{name}: {e}");
+            eprintln!("{binary}: {e}");
             // Bad config is bad input; failing to join the namespace is a run-time failure.
             let code = match e {
                 StartError::Config(_) => EXIT_BAD_INPUT,
@@ -182,7 +182,7 @@ pub fn service_main(
         .about(about)
         .get_matches();
     let cli = ServiceCli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
-    let ctx = start(node_name, &cli.service);
+    let ctx = start(binary, node_name, &cli.service);
     match run(&ctx) {
         Ok(()) => ExitCode::SUCCESS,
         Err(Failure::BadInput(line)) => {
