@@ -408,15 +408,20 @@ mod tests {
         img
     }
 
+    /// The blobs a fresh finder with the test parameters finds in `region` of `view`.
+    fn find_in(view: &GrayImage<'_>, region: Rect) -> Vec<Blob> {
+        let mut blobs = Vec::new();
+        BlobFinder::new(params())
+            .find(view, region, &mut blobs)
+            .unwrap();
+        blobs
+    }
+
     #[test]
     fn centroid_of_a_clean_spot_is_sub_pixel_exact() {
         let img = spot_image(64, 48, 30.3, 20.7, 1.5);
         let view = GrayImage::new(&img, 64, 48, 64).unwrap();
-        let mut finder = BlobFinder::new(params());
-        let mut blobs = Vec::new();
-        finder
-            .find(&view, Rect::new(0, 0, 64, 48), &mut blobs)
-            .unwrap();
+        let blobs = find_in(&view, Rect::new(0, 0, 64, 48));
         assert_eq!(blobs.len(), 1);
         let c = blobs[0].centroid_px;
         assert!(
@@ -431,11 +436,7 @@ mod tests {
         let mut img = spot_image(64, 48, 1.0, 20.0, 1.5);
         img[40 * 64 + 40] = 255; // a single hot pixel: below min_area_px
         let view = GrayImage::new(&img, 64, 48, 64).unwrap();
-        let mut finder = BlobFinder::new(params());
-        let mut blobs = Vec::new();
-        finder
-            .find(&view, Rect::new(0, 0, 64, 48), &mut blobs)
-            .unwrap();
+        let blobs = find_in(&view, Rect::new(0, 0, 64, 48));
         assert_eq!(blobs.len(), 1);
         assert!(blobs[0].at_border);
     }
@@ -448,11 +449,7 @@ mod tests {
             strided[y * 80..y * 80 + 64].copy_from_slice(&img[y * 64..y * 64 + 64]);
         }
         let view = GrayImage::new(&strided, 64, 48, 80).unwrap();
-        let mut finder = BlobFinder::new(params());
-        let mut blobs = Vec::new();
-        finder
-            .find(&view, Rect::new(30, 20, 20, 20), &mut blobs)
-            .unwrap();
+        let blobs = find_in(&view, Rect::new(30, 20, 20, 20));
         assert_eq!(blobs.len(), 1);
         let c = blobs[0].centroid_px;
         assert!(

@@ -10,7 +10,7 @@ use crate::bench::transport::{
 };
 use keepsight_ipc::{
     FramePublisher, Participant, Publisher, RunNamespace, Subscriber, WaitInput, Wake,
-    monotonic_ns, run_wait_loop,
+    monotonic_ns, try_run_wait_loop,
 };
 use std::ops::ControlFlow;
 use std::time::{Duration, Instant};
@@ -51,8 +51,7 @@ fn drive_in(
     apply(Next::Send(0), &mut pacer, &mut send)?;
     match case.wake {
         WakeMode::Event => {
-            let mut failure = None;
-            run_wait_loop(
+            try_run_wait_loop(
                 &[WaitInput::new(&acks)],
                 Some(Duration::from_millis(50)),
                 |wake| {
@@ -61,19 +60,15 @@ fn drive_in(
                         Wake::Tick => apply(pacer.on_idle(Instant::now()), &mut pacer, &mut send),
                         _ => Ok(false),
                     };
-                    match step {
-                        Ok(false) => ControlFlow::Continue(()),
-                        Ok(true) => ControlFlow::Break(()),
-                        Err(e) => {
-                            failure = Some(e);
+                    step.map(|done| {
+                        if done {
                             ControlFlow::Break(())
+                        } else {
+                            ControlFlow::Continue(())
                         }
-                    }
+                    })
                 },
             )?;
-            if let Some(e) = failure {
-                return Err(e);
-            }
         }
         WakeMode::Busy => {
             let mut spins = 0u32;
@@ -195,8 +190,7 @@ pub fn serve(spec: &PeerSpec, rx: &mut Receiver) -> Result<(), TransportError> {
     let mut last_message = Instant::now();
     match spec.wake {
         WakeMode::Event => {
-            let mut failure = None;
-            run_wait_loop(
+            try_run_wait_loop(
                 &[WaitInput::new(&frames)],
                 Some(Duration::from_millis(200)),
                 |wake| {
@@ -216,17 +210,16 @@ pub fn serve(spec: &PeerSpec, rx: &mut Receiver) -> Result<(), TransportError> {
                         )),
                         _ => Ok(false),
                     };
-                    match step {
-                        Ok(false) => ControlFlow::Continue(()),
-                        Ok(true) => ControlFlow::Break(()),
-                        Err(e) => {
-                            failure = Some(e);
+                    step.map(|done| {
+                        if done {
                             ControlFlow::Break(())
+                        } else {
+                            ControlFlow::Continue(())
                         }
-                    }
+                    })
                 },
             )?;
-            failure.map_or(Ok(()), Err)
+            Ok(())
         }
         WakeMode::Busy => {
             let mut spins = 0u32;
