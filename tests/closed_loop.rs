@@ -34,6 +34,10 @@ fn paper_scenario_converges_through_five_processes_in_lockstep() {
     assert_eq!(s["timing"], "lockstep");
     assert!(s["frames"].as_u64().unwrap() > 300);
     assert!(run.trajectory().starts_with(TRAJECTORY_HEADER));
+    assert!(
+        run.file("latency.csv").is_none(),
+        "latency.csv is for realtime runs"
+    );
     // r(0) = 2.75 > r_max: the S-curve starts in mode 3 and ends on the radial line.
     let modes = run.mode_sequence();
     let first_active = modes.iter().find(|m| *m != "idle").unwrap();
@@ -86,11 +90,31 @@ fn short_scenario_converges_in_realtime() {
         s["wall_time_s"].as_f64().unwrap(),
     );
     assert!(wall > 0.9 * sim, "sim {sim} s, wall {wall} s");
+    let count = s["latency"]["capture_to_command"]["count"]
+        .as_u64()
+        .unwrap();
+    assert!(count > 100, "{count} end-to-end samples");
+    // latency.csv: one row per frame behind a command, consistent with the histogram.
+    let csv = run
+        .file("latency.csv")
+        .expect("latency.csv in a realtime run");
+    let e2e_ms: Vec<f64> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(4).unwrap().parse().unwrap())
+        .collect();
+    assert_eq!(
+        e2e_ms.len() as u64,
+        count,
+        "latency.csv rows vs histogram count"
+    );
+    let max_ms = e2e_ms.iter().cloned().fold(0.0, f64::max);
+    let hist_max_ms = s["latency"]["capture_to_command"]["max_ms"]
+        .as_f64()
+        .unwrap();
     assert!(
-        s["latency"]["capture_to_command"]["count"]
-            .as_u64()
-            .unwrap()
-            > 100
+        (max_ms - hist_max_ms).abs() <= 0.001 * hist_max_ms + 1e-3,
+        "csv max {max_ms} ms, histogram max {hist_max_ms} ms"
     );
     assert!(sb.leftovers().is_empty(), "{:?}", sb.leftovers());
 }

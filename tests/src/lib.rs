@@ -128,6 +128,11 @@ impl RunResult {
         std::fs::read_to_string(self.dir.join("trajectory.csv")).unwrap()
     }
 
+    /// A file of the run directory as text, `None` when it was not written.
+    pub fn file(&self, name: &str) -> Option<String> {
+        std::fs::read_to_string(self.dir.join(name)).ok()
+    }
+
     /// The modes of `trajectory.csv` in order, consecutive repeats collapsed.
     pub fn mode_sequence(&self) -> Vec<String> {
         let mut modes: Vec<String> = Vec::new();

@@ -99,6 +99,44 @@ impl PipelineLatency {
     }
 }
 
+/// One frame's trip through the pipeline, a row of `latency.csv` (realtime runs): every
+/// frame a command was computed from, so tails can be traced to the frames that caused them.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct FrameLatency {
+    /// Camera sequence number of the frame.
+    pub frame_seq: u64,
+    /// Capture time, seconds after the run's first plant state.
+    pub capture_s: f64,
+    /// Capture → pose published, ms.
+    pub capture_to_pose_ms: f64,
+    /// Pose published → command published, ms.
+    pub pose_to_command_ms: f64,
+    /// Capture → command published (end to end), ms.
+    pub capture_to_command_ms: f64,
+    /// Whether the pose was valid (an invalid pose still yields a hold command).
+    pub pose_valid: bool,
+}
+
+/// Writes `rows` as CSV with a header line.
+pub fn write_latency_csv<W: std::io::Write>(out: W, rows: &[FrameLatency]) -> csv::Result<()> {
+    let mut w = csv::Writer::from_writer(out);
+    for r in rows {
+        w.serialize(r)?;
+    }
+    if rows.is_empty() {
+        w.write_record([
+            "frame_seq",
+            "capture_s",
+            "capture_to_pose_ms",
+            "pose_to_command_ms",
+            "capture_to_command_ms",
+            "pose_valid",
+        ])?;
+    }
+    w.flush()?;
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -115,5 +153,34 @@ mod tests {
         assert!((s.p50_ms - 1.0).abs() < 0.01);
         assert!((s.max_ms - 50.0).abs() < 0.1, "{s:?}");
         assert!(LatencyHistogram::default().summary().is_none());
+    }
+
+    #[test]
+    fn latency_csv_has_one_row_per_frame_under_its_header() {
+        let row = FrameLatency {
+            frame_seq: 7,
+            capture_s: 0.25,
+            capture_to_pose_ms: 0.5,
+            pose_to_command_ms: 0.125,
+            capture_to_command_ms: 0.625,
+            pose_valid: true,
+        };
+        let mut out = Vec::new();
+        write_latency_csv(&mut out, &[row]).unwrap();
+        let text = String::from_utf8(out).unwrap();
+        let lines: Vec<&str> = text.lines().collect();
+        assert_eq!(
+            lines,
+            [
+                "frame_seq,capture_s,capture_to_pose_ms,pose_to_command_ms,capture_to_command_ms,pose_valid",
+                "7,0.25,0.5,0.125,0.625,true"
+            ]
+        );
+        let mut empty = Vec::new();
+        write_latency_csv(&mut empty, &[]).unwrap();
+        assert_eq!(
+            String::from_utf8(empty).unwrap(),
+            lines[0].to_owned() + "\n"
+        );
     }
 }

@@ -401,7 +401,14 @@ fn supervise(
         cpu_percent,
         &recorder,
     );
-    report::write_run_dir(&request.out_dir, config, &rows, &summary).map_err(RunError::Failed)?;
+    report::write_run_dir(
+        &request.out_dir,
+        config,
+        &rows,
+        &recorder.frame_latencies(),
+        &summary,
+    )
+    .map_err(RunError::Failed)?;
     Ok(summary)
 }
 

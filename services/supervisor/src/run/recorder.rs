@@ -3,7 +3,7 @@
 //! each row comes from the command the plant was actually applying (deterministic in
 //! lockstep regardless of the order messages arrived in).
 
-use crate::run::latency::PipelineLatency;
+use crate::run::latency::{FrameLatency, PipelineLatency};
 use crate::trajectory::TrajectoryRow;
 use keepsight_config::{Config, Timing};
 use keepsight_geometry::{LedProjection, Polar, wrap_angle};
@@ -156,6 +156,34 @@ impl Recorder {
     /// Records a controller status.
     pub fn on_status(&mut self, s: &ControlStatus) {
         self.status = Some(*s);
+    }
+
+    /// Per-frame latency of every command computed from a fresh pose, in frame order
+    /// (realtime runs only: lockstep capture stamps are not on the wall clock's timeline).
+    pub fn frame_latencies(&self) -> Vec<FrameLatency> {
+        if !self.realtime {
+            return Vec::new();
+        }
+        let t0 = self.first_time_ns.unwrap_or(0);
+        let ms = |from: u64, to: u64| to.saturating_sub(from) as f64 * 1e-6;
+        let mut rows: Vec<FrameLatency> = self
+            .commands
+            .values()
+            .filter(|c| c.source_frame_seq != u64::MAX)
+            .filter_map(|c| {
+                let p = self.poses.get(&c.source_frame_seq)?;
+                Some(FrameLatency {
+                    frame_seq: c.source_frame_seq,
+                    capture_s: p.capture_time_ns.saturating_sub(t0) as f64 * 1e-9,
+                    capture_to_pose_ms: ms(p.capture_time_ns, p.publish_time_ns),
+                    pose_to_command_ms: ms(c.source_pose_time_ns, c.publish_time_ns),
+                    capture_to_command_ms: ms(c.source_capture_time_ns, c.publish_time_ns),
+                    pose_valid: p.valid,
+                })
+            })
+            .collect();
+        rows.sort_by(|a, b| a.capture_s.total_cmp(&b.capture_s));
+        rows
     }
 
     /// Recorded plant states, in order.

@@ -1,10 +1,10 @@
 //! The run directory: `trajectory.csv`, `summary.json`, `report.md`, `trajectory.svg` and
-//! `errors.svg` (DESIGN.md "Output files of run").
+//! `errors.svg` (DESIGN.md "Output files of run"), and `latency.csv` (per frame, realtime).
 
 use crate::metrics::RunMetrics;
 use crate::run::StopReason;
 use crate::run::figures;
-use crate::run::latency::PipelineLatencySummary;
+use crate::run::latency::{FrameLatency, PipelineLatencySummary, write_latency_csv};
 use crate::run::recorder::Recorder;
 use crate::trajectory::{TrajectoryRow, write_trajectory_csv};
 use keepsight_config::{Config, ControlLaw, EstimatorKind, Timing};
@@ -130,11 +130,12 @@ impl Summary {
     }
 }
 
-/// Writes every file of the run directory.
+/// Writes every file of the run directory (`latency.csv` in realtime runs only).
 pub fn write_run_dir(
     dir: &Path,
     config: &Config,
     rows: &[TrajectoryRow],
+    frame_latencies: &[FrameLatency],
     summary: &Summary,
 ) -> Result<(), String> {
     let io = |what: &str, e: &dyn std::fmt::Display| {
@@ -144,6 +145,12 @@ pub fn write_run_dir(
         std::fs::File::create(dir.join("trajectory.csv")).map_err(|e| io("trajectory.csv", &e))?;
     write_trajectory_csv(std::io::BufWriter::new(csv), rows)
         .map_err(|e| io("trajectory.csv", &e))?;
+    if config.scenario.timing == Timing::Realtime {
+        let csv =
+            std::fs::File::create(dir.join("latency.csv")).map_err(|e| io("latency.csv", &e))?;
+        write_latency_csv(std::io::BufWriter::new(csv), frame_latencies)
+            .map_err(|e| io("latency.csv", &e))?;
+    }
     let json = serde_json::to_string_pretty(summary).expect("summary serializes");
     std::fs::write(dir.join("summary.json"), json + "\n").map_err(|e| io("summary.json", &e))?;
     figures::trajectory_svg(&dir.join("trajectory.svg"), config, rows)
