@@ -16,6 +16,7 @@ pub mod goal;
 pub mod homography;
 pub mod ippe;
 pub mod planar;
+pub mod warm_up;
 
 pub use detect::{DetectionFailure, LedDetection, LedDetector};
 pub use error::EstimatorError;

@@ -28,6 +28,13 @@ fn run(ctx: &ServiceContext) -> Result<(), Failure> {
     let commands: Subscriber<VelocityCommand> =
         ctx.participant.subscriber(topics::CONTROL_COMMAND)?;
     let poses: Publisher<PoseEstimate> = ctx.participant.publisher(topics::VISION_POSE)?;
+    let warm_up_start = std::time::Instant::now();
+    let warm_up_valid = estimator.warm_up();
+    tracing::debug!(
+        elapsed_us = warm_up_start.elapsed().as_micros() as u64,
+        warm_up_valid,
+        "warmed up on the goal view"
+    );
     ctx.mark_ready();
     // When a command takes effect: at its frame's capture in lockstep (the plant applies it
     // there), on arrival in realtime.

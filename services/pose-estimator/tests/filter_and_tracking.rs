@@ -71,3 +71,38 @@ fn tracking_follows_small_motion_and_falls_back_after_a_jump() {
     assert!(!estimator.last_detection().unwrap().tracked);
     assert!(PoseError::of(&third.pose, &pose).position_m < 0.01);
 }
+
+#[test]
+fn warm_up_finds_the_goal_view_and_leaves_no_trace() {
+    for filter in [PoseFilter::Ekf, PoseFilter::None] {
+        let mut config = Config::default();
+        config.estimator.filter = filter;
+        let (mut camera, mut fresh) = pipeline(&config);
+        let (_, mut warmed) = pipeline(&config);
+        assert!(
+            warmed.warm_up(),
+            "{filter:?}: no valid pose from the goal view"
+        );
+        assert!(warmed.warm_up(), "{filter:?}: warm-up is repeatable");
+        // Near the goal view the warm-up frames were made from: leftover tracking or filter
+        // state would change these estimates.
+        let goal = config.scenario.goal.to_pose();
+        let mut pose = Pose2 {
+            x_m: goal.x_m - 0.05,
+            y_m: goal.y_m + 0.02,
+            psi_rad: goal.psi_rad + 0.01,
+        };
+        for seq in 0..5 {
+            // Commands keep the EKF filtering (without them every frame re-initialises it).
+            for e in [&mut fresh, &mut warmed] {
+                e.on_command(0.3, 0.12, seq * 33_333_333);
+            }
+            let (_, a) = render_and_estimate(&mut camera, &mut fresh, pose, seq);
+            let (_, b) = render_and_estimate(&mut camera, &mut warmed, pose, seq);
+            assert!(a.valid, "{filter:?} frame {seq}: {}", a.reason);
+            assert_eq!(a, b, "{filter:?} frame {seq}: warm-up changed the estimate");
+            pose.x_m += 0.01;
+            pose.psi_rad += 0.004;
+        }
+    }
+}
