@@ -84,6 +84,11 @@ pub struct SupervisorConfig {
     /// computer; 0 keeps the default scheduler. Needs CAP_SYS_NICE (or root); without it the
     /// run warns and uses the default scheduler.
     pub realtime_priority: u32,
+    /// While the run lasts, no CPU may sleep in an idle state that takes longer than this to
+    /// leave, microseconds (the kernel's PM QoS, `/dev/cpu_dma_latency`). 0 keeps idle CPUs
+    /// polling: the lowest wake-up latency for every hop, at the price of idle power. Unset:
+    /// the kernel's own power management. Needs root; without it the run warns and goes on.
+    pub cpu_latency_limit_us: Option<u32>,
     /// Per-service restart settings.
     pub restart: RestartTable,
 }
@@ -95,6 +100,7 @@ impl Default for SupervisorConfig {
             topic_deadline_ms: 2_000.0,
             progress: true,
             realtime_priority: 0,
+            cpu_latency_limit_us: None,
             restart: RestartTable::default(),
         }
     }
@@ -114,6 +120,11 @@ impl SupervisorConfig {
                 )
             },
         );
+        if let Some(us) = self.cpu_latency_limit_us {
+            v.check(us <= 1_000_000, "supervisor.cpu_latency_limit_us", || {
+                format!("must be at most 1000000 µs (1 s), got {us}")
+            });
+        }
         for (name, r) in [
             ("camera", &self.restart.camera),
             ("pose-estimator", &self.restart.pose_estimator),

@@ -117,6 +117,16 @@ fn missing_file_is_named() {
 }
 
 #[test]
+fn cpu_latency_limit_is_optional_and_bounded() {
+    assert_eq!(Config::default().supervisor.cpu_latency_limit_us, None);
+    let e = err("[supervisor]\ncpu_latency_limit_us = 2000000\n", &[]);
+    assert_eq!(e.key, "supervisor.cpu_latency_limit_us");
+    assert!(e.reason.contains("at most"), "{}", e.reason);
+    let e = err("[supervisor]\ncpu_latency_limit_us = -1\n", &[]);
+    assert_eq!(e.key, "supervisor.cpu_latency_limit_us");
+}
+
+#[test]
 fn realtime_priority_above_99_is_rejected() {
     let e = err("[supervisor]\nrealtime_priority = 120\n", &[]);
     assert_eq!(e.key, "supervisor.realtime_priority");

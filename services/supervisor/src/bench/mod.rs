@@ -12,7 +12,6 @@
 //! described ([`machine`]). Outputs: `bench.json` ([`model`]), `BENCH.md` ([`markdown`]),
 //! `latency.svg` ([`svg`]). Targets are evaluated and reported ([`targets`]), never asserted.
 
-pub mod affinity;
 pub mod compute;
 pub mod ids;
 pub mod machine;
@@ -26,6 +25,7 @@ pub mod sysload;
 pub mod targets;
 pub mod transport;
 
+use crate::tuning::affinity;
 use machine::Machine;
 use model::{BenchFile, Pinning, SCHEMA};
 use std::path::{Path, PathBuf};

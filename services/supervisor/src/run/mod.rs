@@ -12,13 +12,14 @@ pub mod restart;
 pub mod services;
 
 use crate::metrics::{ConvergenceThresholds, evaluate};
+use crate::tuning::cpu_latency::CpuLatencyLimit;
 use fault::FaultSpec;
 use keepsight_config::{Config, ConfigError};
 use keepsight_ipc::{Participant, RunNamespace, Subscriber, WaitInput, Wake, run_wait_loop};
 use keepsight_msgs::{ControlStatus, PlantState, PoseEstimate, VelocityCommand, topics};
 use process::Launch;
 use recorder::Recorder;
-use report::{FaultReport, Summary};
+use report::{AppliedTuning, FaultReport, Summary};
 use restart::{Decision, Exit, RestartTracker};
 use services::{ServiceKind, locate_binary};
 use std::collections::BTreeMap;
@@ -196,13 +197,25 @@ fn supervise(
     args.push(ns.run_id().to_owned());
     let fifo_priority = match config.supervisor.realtime_priority {
         0 => None,
-        p => match crate::bench::affinity::fifo_permitted() {
+        p => match crate::tuning::affinity::fifo_permitted() {
             Ok(()) => Some(p as i32),
             Err(e) => {
                 tracing::warn!(priority = p, error = %e, "SCHED_FIFO not permitted (needs CAP_SYS_NICE); services use the default scheduler");
                 None
             }
         },
+    };
+    // Held until the run ends (the kernel also drops it if the supervisor dies).
+    let cpu_latency = config.supervisor.cpu_latency_limit_us.and_then(|us| {
+        CpuLatencyLimit::hold(us)
+            .inspect_err(|e| {
+                tracing::warn!(limit_us = us, error = %e, "CPU latency limit not applied (needs root); idle CPUs may sleep deeply");
+            })
+            .ok()
+    });
+    let tuning = AppliedTuning {
+        realtime_priority: fifo_priority.map(|p| p as u32),
+        cpu_latency_limit_us: cpu_latency.as_ref().map(CpuLatencyLimit::limit_us),
     };
     let mut services: Vec<Supervised> = launches
         .into_iter()
@@ -390,7 +403,7 @@ fn supervise(
     if let Some(own) = process::cpu_seconds(std::process::id()) {
         cpu_percent.insert("supervisor".into(), 100.0 * own / wall_s.max(1e-9));
     }
-    let summary = Summary::new(
+    let mut summary = Summary::new(
         config,
         ns.run_id(),
         metrics,
@@ -401,6 +414,7 @@ fn supervise(
         cpu_percent,
         &recorder,
     );
+    summary.tuning = tuning;
     report::write_run_dir(
         &request.out_dir,
         config,

@@ -69,6 +69,17 @@ pub struct Summary {
     /// CPU use of each process over the run's wall time, percent of one core (the
     /// supervisor's includes its own start-up and report writing).
     pub cpu_percent_by_service: BTreeMap<String, f64>,
+    /// The latency tuning in force during the run (what was asked for and permitted).
+    pub tuning: AppliedTuning,
+}
+
+/// Latency tuning a run applied: `None` where not requested or not permitted.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct AppliedTuning {
+    /// SCHED_FIFO priority of every service (`supervisor.realtime_priority`).
+    pub realtime_priority: Option<u32>,
+    /// CPU wake-up latency limit held, µs (`supervisor.cpu_latency_limit_us`).
+    pub cpu_latency_limit_us: Option<u32>,
 }
 
 impl Summary {
@@ -115,6 +126,7 @@ impl Summary {
             commands_received: recorder.commands_received,
             latency: recorder.latency.summary(),
             cpu_percent_by_service,
+            tuning: AppliedTuning::default(),
             gaps: recorder.gaps,
             topic_deadline_misses: [
                 keepsight_msgs::topics::PLANT_STATE,
@@ -198,6 +210,18 @@ fn report_md(config: &Config, s: &Summary) -> String {
             "max stop latency",
             s.max_stop_latency_ms
                 .map_or("n/a".into(), |v| format!("{v:.1} ms")),
+        ),
+        (
+            "scheduling",
+            s.tuning
+                .realtime_priority
+                .map_or("default".into(), |p| format!("SCHED_FIFO {p}")),
+        ),
+        (
+            "CPU latency limit",
+            s.tuning
+                .cpu_latency_limit_us
+                .map_or("none (kernel default)".into(), |us| format!("{us} µs")),
         ),
     ] {
         let _ = writeln!(md, "| {k} | {v} |");

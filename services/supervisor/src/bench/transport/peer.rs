@@ -1,10 +1,10 @@
 //! Entry point of the subscriber process (`keepsight bench-peer`): pin, receive until the
 //! end marker, report.
 
-use crate::bench::affinity;
 use crate::bench::transport::{
     PeerReport, PeerSpec, Receiver, TransportError, TransportKind, socket, zero_copy,
 };
+use crate::tuning::affinity;
 
 /// Runs the subscriber side of one case and returns its report (printed as one JSON line
 /// by the binary).
