@@ -83,13 +83,29 @@ fn quick_bench_writes_complete_valid_outputs() {
         .expect("keepsight runs");
     let stderr = String::from_utf8_lossy(&run.stderr);
     assert!(run.status.success(), "bench failed: {stderr}");
-    assert!(
-        stderr.contains("transport [20/20]"),
-        "progress shown: {stderr}"
-    );
 
     let text = std::fs::read_to_string(dir.join("bench.json")).expect("bench.json written");
     let b: Value = serde_json::from_str(&text).expect("bench.json parses");
+    // The CPU latency limit needs root: with it the `event` cases and the cpu-poll pipeline
+    // run, without it a warning says why not.
+    let cpu_poll = b["cpu_latency"]["limit_us"] == 0;
+    let warnings = b["warnings"].as_array().unwrap();
+    assert!(
+        cpu_poll
+            || warnings
+                .iter()
+                .any(|w| w.as_str().unwrap().contains("CPU latency limit"))
+    );
+    let wakes: &[&str] = if cpu_poll {
+        &["event", "busy", "event-cpu-sleep"]
+    } else {
+        &["busy", "event-cpu-sleep"]
+    };
+    let cases = 10 * wakes.len();
+    assert!(
+        stderr.contains(&format!("transport [{cases}/{cases}]")),
+        "progress shown: {stderr}"
+    );
     assert_eq!(b["schema"], "keepsight-bench/1");
     assert_eq!(b["quick"], true);
     let machine = &b["machine"];
@@ -116,7 +132,7 @@ fn quick_bench_writes_complete_valid_outputs() {
     }
     for bytes in PAYLOAD_BYTES {
         for transport in ["zero-copy", "socket"] {
-            for wake in ["event", "busy"] {
+            for &wake in wakes {
                 let prefix = format!("transport/{transport}/{wake}/{bytes}");
                 let lat = measurement(ms, &format!("{prefix}/latency"));
                 assert_distribution(lat, "ns");
@@ -129,17 +145,18 @@ fn quick_bench_writes_complete_valid_outputs() {
     let rt = ms
         .iter()
         .any(|m| m["id"] == "pipeline/30fps-rt/capture_to_command");
-    let warnings = b["warnings"].as_array().unwrap();
     assert!(
         rt || warnings
             .iter()
             .any(|w| w.as_str().unwrap().contains("SCHED_FIFO"))
     );
-    let variants: &[&str] = if rt {
-        &["30fps", "120fps", "30fps-rt"]
-    } else {
-        &["30fps", "120fps"]
-    };
+    let mut variants = vec!["30fps", "120fps"];
+    if cpu_poll {
+        variants.push("30fps-cpu-poll");
+    }
+    if rt {
+        variants.push("30fps-rt");
+    }
     for fps in variants {
         for hop in HOPS {
             assert_distribution(measurement(ms, &format!("pipeline/{fps}/{hop}")), "ns");
@@ -165,7 +182,10 @@ fn quick_bench_writes_complete_valid_outputs() {
         assert_distribution(measurement(ms, &format!("compute/{op}")), "ns");
     }
     let targets = b["targets"].as_array().unwrap();
-    assert_eq!(targets.len(), if rt { 8 } else { 7 });
+    // Per wake-up mode: flat in size, and the speedup at 900 KB and 2.7 MB; then end to end
+    // per 30 fps pipeline run.
+    let pipeline_targets = 1 + usize::from(cpu_poll) + usize::from(rt);
+    assert_eq!(targets.len(), 3 * wakes.len() + pipeline_targets);
     for t in targets {
         assert!(t["measured"].as_f64().is_some(), "target measured: {t}");
         assert!(t["met"].is_boolean(), "{t}");
@@ -178,8 +198,8 @@ fn quick_bench_writes_complete_valid_outputs() {
     for heading in [
         "## Machine",
         "## Transport",
-        "### Event wake-up",
         "### Busy polling",
+        "### Event wake-up with idle CPUs allowed to sleep",
         "## Pipeline",
         "## Compute",
         "## Targets",
@@ -197,10 +217,13 @@ fn quick_bench_writes_complete_valid_outputs() {
     for label in [
         "zero-copy p50",
         "socket p99",
-        "event wake-up",
         "busy polling",
+        "idle CPUs may sleep",
     ] {
         assert!(svg.contains(label), "latency.svg lacks {label}");
     }
-    assert!(svg.matches("<polyline").count() >= 8, "a line per series");
+    assert!(
+        svg.matches("<polyline").count() >= 4 * wakes.len(),
+        "a line per series"
+    );
 }

@@ -91,7 +91,7 @@ fn machine(s: &mut String, b: &BenchFile) {
     };
     let _ = writeln!(
         s,
-        "- Transport pinning: publisher {}, subscriber {}{}\n",
+        "- Transport pinning: publisher {}, subscriber {}{}",
         core(p.publisher_core, p.publisher_pinned),
         core(p.subscriber_core, p.subscriber_pinned),
         if p.note.is_empty() {
@@ -99,6 +99,17 @@ fn machine(s: &mut String, b: &BenchFile) {
         } else {
             format!(" ({})", p.note)
         }
+    );
+    let c = &b.cpu_latency;
+    let _ = writeln!(
+        s,
+        "- CPU wake-up latency limit (PM QoS `/dev/cpu_dma_latency`) during the transport's event and busy cases: {}; the kernel's setting otherwise: {}\n",
+        c.limit_us
+            .map_or("not permitted (no `event` cases)".into(), |us| format!(
+                "{us} µs (idle CPUs poll)"
+            )),
+        c.kernel_default_us
+            .map_or("unknown".into(), |us| format!("{us} µs"))
     );
     let _ = writeln!(
         s,
@@ -157,8 +168,13 @@ fn transport(s: &mut String, b: &BenchFile) {
     );
     for w in WakeMode::ALL {
         let title = match w {
-            WakeMode::Event => "Event wake-up (iceoryx2 event + WaitSet / blocking read)",
+            WakeMode::Event => {
+                "Event wake-up (iceoryx2 event + WaitSet / blocking read), idle CPUs polling (CPU latency limit 0)"
+            }
             WakeMode::Busy => "Busy polling (subscriber spins)",
+            WakeMode::EventCpuSleep => {
+                "Event wake-up with idle CPUs allowed to sleep (the kernel's default power management)"
+            }
         };
         let _ = writeln!(s, "### {title}\n");
         let _ = writeln!(
@@ -223,8 +239,12 @@ fn variants(b: &BenchFile) -> Vec<(String, String)> {
         if v.iter().all(|(l, _)| l != label) {
             let fps = m.params.fps.map_or(String::new(), |f| format!("{f} fps"));
             let sched = match m.params.scheduling.as_deref() {
-                Some(s) if s.starts_with("SCHED_FIFO") => format!(", {s}"),
-                _ => String::new(),
+                Some(s) => s.strip_prefix("default (SCHED_OTHER)").unwrap_or(s),
+                None => "",
+            };
+            let sched = match sched.trim_start_matches(", ") {
+                "" => String::new(),
+                rest => format!(", {rest}"),
             };
             v.push((label.to_owned(), format!("{fps}{sched}")));
         }

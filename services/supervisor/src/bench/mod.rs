@@ -26,11 +26,13 @@ pub mod targets;
 pub mod transport;
 
 use crate::tuning::affinity;
+use crate::tuning::cpu_latency::{self, CpuLatencyLimit};
 use machine::Machine;
-use model::{BenchFile, Pinning, SCHEMA};
+use model::{BenchFile, CpuLatencyInfo, Pinning, SCHEMA};
+use pipeline::Variant;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
-use transport::{Budget, Case, CaseOutcome, TransportEnv};
+use transport::{Budget, Case, CaseOutcome, TransportEnv, WakeMode};
 
 /// What `keepsight bench` was asked to do.
 #[derive(Debug, Clone)]
@@ -83,6 +85,8 @@ fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> BenchError + '_ {
 pub struct Plan {
     /// Per transport case.
     pub budget: Budget,
+    /// Transport cases, in the order they run.
+    pub transport_cases: Vec<Case>,
     /// Pipeline runs.
     pub pipeline: Vec<pipeline::Variant>,
     /// Scenario duration of each pipeline run, s.
@@ -102,21 +106,20 @@ impl Plan {
             } else {
                 Budget::full()
             },
+            transport_cases: Case::all(),
             pipeline: vec![
-                pipeline::Variant {
-                    fps: 30.0,
-                    rt_priority: None,
+                Variant::stock(30.0),
+                Variant::stock(120.0),
+                Variant {
+                    cpu_latency_limit_us: Some(0),
+                    ..Variant::stock(30.0)
                 },
-                pipeline::Variant {
-                    fps: 120.0,
-                    rt_priority: None,
-                },
-                pipeline::Variant {
-                    fps: 30.0,
+                Variant {
                     rt_priority: Some(pipeline::RT_PRIORITY),
+                    ..Variant::stock(30.0)
                 },
             ],
-            pipeline_duration_s: if quick { 3.0 } else { 10.0 },
+            pipeline_duration_s: if quick { 3.0 } else { 20.0 },
             compute_frames: if quick { 60 } else { 600 },
             load_window: Duration::from_millis(500),
         }
@@ -139,6 +142,21 @@ pub fn run(opts: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchFile, Be
                 "pipeline under SCHED_FIFO skipped: not permitted here ({e})"
             ))
         }
+    };
+    let kernel_cpu_latency_us = cpu_latency::effective_us();
+    let cpu_poll_skipped = match CpuLatencyLimit::hold(0) {
+        Ok(_) => None,
+        Err(e) => {
+            plan.pipeline.retain(|v| v.cpu_latency_limit_us.is_none());
+            plan.transport_cases.retain(|c| c.wake != WakeMode::Event);
+            Some(format!(
+                "CPU latency limit not permitted here ({e}; needs root): event cases measured only with idle CPUs allowed to sleep (event-cpu-sleep), pipeline with the limit skipped"
+            ))
+        }
+    };
+    let cpu_latency = CpuLatencyInfo {
+        limit_us: cpu_poll_skipped.is_none().then_some(0),
+        kernel_default_us: kernel_cpu_latency_us,
     };
     let out = &opts.out_dir;
     std::fs::create_dir_all(out).map_err(io_err(out))?;
@@ -163,10 +181,11 @@ pub fn run(opts: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchFile, Be
         machine,
         load: Vec::new(),
         pinning: Pinning::default(),
+        cpu_latency,
         measurements: Vec::new(),
         targets: Vec::new(),
         comparisons: Vec::new(),
-        warnings: rt_skipped.into_iter().collect(),
+        warnings: rt_skipped.into_iter().chain(cpu_poll_skipped).collect(),
     };
     let sample_load = |bench: &mut BenchFile, part: &str| {
         progress(&format!(
@@ -199,7 +218,7 @@ pub fn run(opts: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchFile, Be
         budget: plan.budget,
     };
     std::fs::create_dir_all(&env.base).map_err(io_err(&env.base))?;
-    let outcomes = run_transport(&mut bench, env, progress);
+    let outcomes = run_transport(&mut bench, env, &plan.transport_cases, progress);
     bench
         .measurements
         .extend(transport::results::measurements(&outcomes));
@@ -262,10 +281,12 @@ pub fn run(opts: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchFile, Be
 }
 
 /// Pins this thread to core 0 and the subscribers to core 1 (when there are two cores),
-/// runs every case and restores the thread's CPU mask.
+/// runs every case (holding the CPU latency limit 0 where the case asks for it) and
+/// restores the thread's CPU mask.
 fn run_transport(
     bench: &mut BenchFile,
     mut env: TransportEnv,
+    cases: &[Case],
     progress: &dyn Fn(&str),
 ) -> Vec<CaseOutcome> {
     let saved = affinity::current();
@@ -281,7 +302,6 @@ fn run_transport(
     } else {
         pinning.note = "one logical CPU: both processes share it, not pinned".into();
     }
-    let cases = Case::all();
     let mut outcomes = Vec::new();
     let mut subscribers_pinned = true;
     for (i, case) in cases.iter().enumerate() {
@@ -291,6 +311,11 @@ fn run_transport(
             cases.len(),
             case.label()
         ));
+        let _limit = case
+            .wake
+            .holds_cpu_latency_limit()
+            .then(|| CpuLatencyLimit::hold(0).ok())
+            .flatten();
         match transport::run_case(&env, *case, i) {
             Ok(o) => {
                 subscribers_pinned &= o.peer.pinned_core.is_some();
@@ -345,7 +370,7 @@ fn warn(bench: &mut BenchFile, progress: &dyn Fn(&str), warning: String) {
 /// Every measurement id a complete run of `plan` has.
 pub fn expected_ids(plan: &Plan) -> Vec<String> {
     let mut v = Vec::new();
-    for case in Case::all() {
+    for case in &plan.transport_cases {
         v.push(ids::transport_latency(
             case.transport,
             case.wake,

@@ -26,6 +26,8 @@ pub struct BenchFile {
     pub load: Vec<LoadSample>,
     /// Core pinning of the transport peers.
     pub pinning: Pinning,
+    /// The CPU wake-up latency limit the transport cases ran under.
+    pub cpu_latency: CpuLatencyInfo,
     /// Every measurement.
     pub measurements: Vec<Measurement>,
     /// The targets, evaluated from the measurements of this run.
@@ -176,6 +178,17 @@ pub struct Pinning {
     pub subscriber_pinned: bool,
     /// Why pinning was skipped or failed, if it was.
     pub note: String,
+}
+
+/// The PM QoS CPU wake-up latency limit (`/dev/cpu_dma_latency`) of the transport part.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct CpuLatencyInfo {
+    /// Limit held during the `event` and `busy` cases, µs (`None`: not permitted, so no
+    /// `event` cases ran); never held during `event-cpu-sleep` cases.
+    pub limit_us: Option<u32>,
+    /// The limit in force before the bench (the kernel's default, 2000000000 µs meaning
+    /// none, unless another process holds one), µs.
+    pub kernel_default_us: Option<i64>,
 }
 
 /// One of the targets, evaluated on this run.

@@ -17,21 +17,37 @@ use std::time::{Duration, Instant};
 /// Realtime priority of the `-rt` variant (SCHED_FIFO, inherited by every service).
 pub const RT_PRIORITY: i32 = 50;
 
-/// A pipeline configuration: frame rate and scheduling.
+/// A pipeline configuration: frame rate, scheduling and CPU idle policy.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Variant {
     /// Camera frame rate, Hz.
     pub fps: f64,
     /// SCHED_FIFO priority of every process of the run (`None`: the default scheduler).
     pub rt_priority: Option<i32>,
+    /// `supervisor.cpu_latency_limit_us` of the run (`None`: idle CPUs may sleep).
+    pub cpu_latency_limit_us: Option<u32>,
 }
 
 impl Variant {
-    /// Label used in measurement ids: `30fps`, `30fps-rt`.
+    /// A variant on the default scheduler with the kernel's idle policy.
+    pub fn stock(fps: f64) -> Self {
+        Variant {
+            fps,
+            rt_priority: None,
+            cpu_latency_limit_us: None,
+        }
+    }
+
+    /// Label used in measurement ids: `30fps`, `30fps-cpu-poll`, `30fps-rt`.
     pub fn label(&self) -> String {
         format!(
-            "{}fps{}",
+            "{}fps{}{}",
             self.fps,
+            if self.cpu_latency_limit_us.is_some() {
+                "-cpu-poll"
+            } else {
+                ""
+            },
             if self.rt_priority.is_some() {
                 "-rt"
             } else {
@@ -40,12 +56,17 @@ impl Variant {
         )
     }
 
-    /// How the processes were scheduled, in words.
+    /// How the processes were scheduled and the CPUs idled, in words.
     pub fn scheduling(&self) -> String {
-        self.rt_priority
+        let sched = self
+            .rt_priority
             .map_or("default (SCHED_OTHER)".into(), |p| {
                 format!("SCHED_FIFO priority {p}")
-            })
+            });
+        match self.cpu_latency_limit_us {
+            Some(us) => format!("{sched}, CPU latency limit {us} µs"),
+            None => sched,
+        }
     }
 }
 
@@ -69,11 +90,15 @@ pub struct PipelineRequest {
 impl PipelineRequest {
     /// The `--set` overrides of the run.
     pub fn overrides(&self) -> Vec<String> {
-        vec![
+        let mut v = vec![
             "scenario.timing=\"realtime\"".into(),
             format!("camera.fps={:?}", self.variant.fps),
             format!("scenario.time_limit_s={:?}", self.duration_s),
-        ]
+        ];
+        if let Some(us) = self.variant.cpu_latency_limit_us {
+            v.push(format!("supervisor.cpu_latency_limit_us={us}"));
+        }
+        v
     }
 }
 
@@ -391,10 +416,7 @@ mod tests {
                         "pose_to_command": null}}"#;
         let summary: RunSummary = serde_json::from_str(text).unwrap();
         let o = PipelineOutcome {
-            variant: Variant {
-                fps: 30.0,
-                rt_priority: None,
-            },
+            variant: Variant::stock(30.0),
             image: "640x480".into(),
             summary,
             frames: FrameCounts {
@@ -430,6 +452,7 @@ mod tests {
             variant: Variant {
                 fps: 120.0,
                 rt_priority: Some(RT_PRIORITY),
+                cpu_latency_limit_us: Some(0),
             },
             duration_s: 3.0,
             out_dir: "o".into(),
@@ -440,8 +463,14 @@ mod tests {
             [
                 "scenario.timing=\"realtime\"",
                 "camera.fps=120.0",
-                "scenario.time_limit_s=3.0"
+                "scenario.time_limit_s=3.0",
+                "supervisor.cpu_latency_limit_us=0"
             ]
+        );
+        assert_eq!(r.variant.label(), "120fps-cpu-poll-rt");
+        assert_eq!(
+            r.variant.scheduling(),
+            "SCHED_FIFO priority 50, CPU latency limit 0 µs"
         );
     }
 }

@@ -61,7 +61,7 @@ pub fn draw(path: &Path, b: &BenchFile) -> Result<(), PlotError> {
     } else {
         (0.01, 10_000.0)
     };
-    let root = SVGBackend::new(path, (1200, 560)).into_drawing_area();
+    let root = SVGBackend::new(path, (1500, 560)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(&e))?;
     let (title, body) = root.split_vertically(40);
     title
@@ -73,11 +73,12 @@ pub fn draw(path: &Path, b: &BenchFile) -> Result<(), PlotError> {
             ("sans-serif", 20),
         )
         .map_err(|e| err(&e))?;
-    let panels = body.split_evenly((1, 2));
+    let panels = body.split_evenly((1, WakeMode::ALL.len()));
     for (area, w) in panels.iter().zip(WakeMode::ALL) {
         let caption = match w {
-            WakeMode::Event => "event wake-up",
+            WakeMode::Event => "event wake-up, idle CPUs polling",
             WakeMode::Busy => "busy polling",
+            WakeMode::EventCpuSleep => "event wake-up, idle CPUs may sleep",
         };
         let mut chart = ChartBuilder::on(area)
             .caption(caption, ("sans-serif", 18))

@@ -29,8 +29,8 @@ pub fn evaluate(b: &BenchFile) -> Vec<Target> {
         v.push(Target::evaluate(
             &format!("zero-copy-flat-{}", w.name()),
             format!(
-                "zero-copy p50 at 2.7 MB / p50 at 64 B, {} wake-up: within 2x (flat in size)",
-                w.name()
+                "zero-copy p50 at 2.7 MB / p50 at 64 B, {}: within 2x (flat in size)",
+                w.describe()
             ),
             ratio(zc(LARGEST), zc(SMALLEST)),
             "ratio",
@@ -42,8 +42,8 @@ pub fn evaluate(b: &BenchFile) -> Vec<Target> {
             v.push(Target::evaluate(
                 &format!("zero-copy-speedup-{}-{bytes}", w.name()),
                 format!(
-                    "socket p50 / zero-copy p50 at {bytes} B, {} wake-up: at least 20x",
-                    w.name()
+                    "socket p50 / zero-copy p50 at {bytes} B, {}: at least 20x",
+                    w.describe()
                 ),
                 ratio(sock, zc(bytes)),
                 "ratio",
@@ -52,20 +52,32 @@ pub fn evaluate(b: &BenchFile) -> Vec<Target> {
             ));
         }
     }
-    v.push(Target::evaluate(
-        "end-to-end-p99-30fps",
-        "capture -> command p99 at 640x480, 30 fps, realtime closed loop: at most 2 ms".into(),
-        b.stats(&ids::pipeline_hop("30fps", "capture_to_command"))
-            .map(|s| s.p99),
-        "ns",
-        "<=",
-        2_000_000.0,
-    ));
-    if let Some(rt) = b.stats(&ids::pipeline_hop("30fps-rt", "capture_to_command")) {
+    for (label, how) in [
+        (
+            "30fps",
+            "default scheduler, idle CPUs may sleep (as configured out of the box)",
+        ),
+        (
+            "30fps-cpu-poll",
+            "CPU latency limit 0 (supervisor.cpu_latency_limit_us = 0)",
+        ),
+        (
+            "30fps-rt",
+            "every process SCHED_FIFO 50 (supervisor.realtime_priority = 50)",
+        ),
+    ] {
+        let p99 = b
+            .stats(&ids::pipeline_hop(label, "capture_to_command"))
+            .map(|s| s.p99);
+        if p99.is_none() && label != "30fps" {
+            continue; // not permitted here: the warnings say so
+        }
         v.push(Target::evaluate(
-            "end-to-end-p99-30fps-rt",
-            "the same under SCHED_FIFO (other load cannot delay the pipeline): at most 2 ms".into(),
-            Some(rt.p99),
+            &format!("end-to-end-p99-{label}"),
+            format!(
+                "capture -> command p99 at 640x480, 30 fps, realtime closed loop, {how}: at most 2 ms"
+            ),
+            p99,
             "ns",
             "<=",
             2_000_000.0,
@@ -97,9 +109,9 @@ pub fn compare_with_iceoryx2(b: &BenchFile) -> Vec<Comparison> {
         ),
         (
             "iceoryx2-event-2core-vm",
-            "iceoryx2 event benchmark (listener blocking_wait, one-way) on a 2-core Xeon VM (reference notes)",
+            "iceoryx2 event benchmark (listener blocking_wait, one-way) on a 2-core Xeon VM, idle CPUs may sleep (reference notes)",
             37_000.0,
-            WakeMode::Event,
+            WakeMode::EventCpuSleep,
         ),
     ];
     refs.into_iter()

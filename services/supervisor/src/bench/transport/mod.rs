@@ -77,26 +77,52 @@ impl TransportKind {
     }
 }
 
-/// How the receiving side waits for a message.
+/// How the receiving side waits for a message, and whether idle CPUs may sleep meanwhile.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, clap::ValueEnum, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum WakeMode {
-    /// Block until woken: iceoryx2 event + WaitSet (as the services do), blocking `read`.
+    /// Block until woken: iceoryx2 event + WaitSet (as the services do), blocking `read`;
+    /// measured with the CPU latency limit 0 held (idle CPUs poll, as under `cyclictest`),
+    /// so the numbers are the transports' own wake-up path.
     Event,
     /// Spin on `receive` / non-blocking `read` (a full core per waiting side).
     Busy,
+    /// As `Event`, but idle CPUs may sleep (the kernel's default power management): every
+    /// message also pays for waking a sleeping CPU, on a virtual machine an exit to the
+    /// hypervisor, the same for both transports.
+    EventCpuSleep,
 }
 
 impl WakeMode {
-    /// Both, event first.
-    pub const ALL: [WakeMode; 2] = [WakeMode::Event, WakeMode::Busy];
+    /// Every mode, in report order.
+    pub const ALL: [WakeMode; 3] = [WakeMode::Event, WakeMode::Busy, WakeMode::EventCpuSleep];
 
-    /// Stable name (`event`, `busy`).
+    /// Stable name (`event`, `busy`, `event-cpu-sleep`).
     pub fn name(self) -> &'static str {
         match self {
             WakeMode::Event => "event",
             WakeMode::Busy => "busy",
+            WakeMode::EventCpuSleep => "event-cpu-sleep",
         }
+    }
+
+    /// The mode in words, for tables and targets.
+    pub fn describe(self) -> &'static str {
+        match self {
+            WakeMode::Event => "event wake-up (idle CPUs polling)",
+            WakeMode::Busy => "busy polling",
+            WakeMode::EventCpuSleep => "event wake-up (idle CPUs may sleep)",
+        }
+    }
+
+    /// Whether the receiver blocks (and the sender notifies) instead of spinning.
+    pub fn blocks(self) -> bool {
+        self != WakeMode::Busy
+    }
+
+    /// Whether the case runs with the CPU latency limit 0 held.
+    pub fn holds_cpu_latency_limit(self) -> bool {
+        self != WakeMode::EventCpuSleep
     }
 }
 

@@ -7,8 +7,7 @@ use crate::bench::transport::pacer::{Next, Pacer, apply};
 use crate::bench::transport::spawn::PeerProcess;
 use crate::bench::transport::wire::{self, HEADER_BYTES, WireHeader};
 use crate::bench::transport::{
-    Case, CaseOutcome, END_SEQ, PeerSpec, Receiver, TransportEnv, TransportError, WakeMode,
-    fill_byte,
+    Case, CaseOutcome, END_SEQ, PeerSpec, Receiver, TransportEnv, TransportError, fill_byte,
 };
 use keepsight_ipc::monotonic_ns;
 use std::io::{ErrorKind, Read, Write};
@@ -45,7 +44,7 @@ fn drive_on(
 ) -> Result<CaseOutcome, TransportError> {
     let mut peer = PeerProcess::spawn(&env.exe, spec)?;
     let mut stream = accept(listener, &mut peer)?;
-    let busy = case.wake == WakeMode::Busy;
+    let busy = !case.wake.blocks();
     let io = |what: &'static str| move |e| TransportError::io(what, e);
     if busy {
         stream
@@ -181,7 +180,7 @@ pub fn serve(spec: &PeerSpec, rx: &mut Receiver) -> Result<(), TransportError> {
         .ok_or_else(|| TransportError::Peer("socket peer needs --socket".into()))?;
     let mut stream = connect(path)?;
     let io = |what: &'static str| move |e| TransportError::io(what, e);
-    let blocking = spec.wake == WakeMode::Event;
+    let blocking = spec.wake.blocks();
     if !blocking {
         stream
             .set_nonblocking(true)

@@ -45,12 +45,12 @@ fn drive_in(
     let acks: Subscriber<u64> = me.subscriber(ACK_TOPIC)?;
     let mut peer = PeerProcess::spawn(&env.exe, spec)?;
     wait_ready(&acks, &mut peer)?;
-    let quiet = case.wake == WakeMode::Busy;
+    let quiet = !case.wake.blocks();
     let mut send = |seq: u64| publish(&payload, case.payload_bytes, seq, quiet);
     let mut pacer = Pacer::new(env.budget, Instant::now());
     apply(Next::Send(0), &mut pacer, &mut send)?;
     match case.wake {
-        WakeMode::Event => {
+        WakeMode::Event | WakeMode::EventCpuSleep => {
             try_run_wait_loop(
                 &[WaitInput::new(&acks)],
                 Some(Duration::from_millis(50)),
@@ -168,7 +168,7 @@ pub fn serve(spec: &PeerSpec, rx: &mut Receiver) -> Result<(), TransportError> {
     let frames = me.frame_subscriber_with_qos(PAYLOAD_TOPIC, &payload_qos())?;
     let acks: Publisher<u64> = me.publisher(ACK_TOPIC)?;
     acks.send(READY_SEQ)?;
-    let quiet = spec.wake == WakeMode::Busy;
+    let quiet = !spec.wake.blocks();
     let idle = spec.idle_timeout();
     let mut handle = |frame: keepsight_ipc::Frame| -> Result<bool, TransportError> {
         let received_ns = monotonic_ns();
@@ -189,7 +189,7 @@ pub fn serve(spec: &PeerSpec, rx: &mut Receiver) -> Result<(), TransportError> {
     };
     let mut last_message = Instant::now();
     match spec.wake {
-        WakeMode::Event => {
+        WakeMode::Event | WakeMode::EventCpuSleep => {
             try_run_wait_loop(
                 &[WaitInput::new(&frames)],
                 Some(Duration::from_millis(200)),
