@@ -2,10 +2,12 @@
 //! invocation on one machine:
 //!
 //! - [`transport`]: publisher process → subscriber process, iceoryx2 zero-copy against a
-//!   serializing, copying Unix-socket transport, five payload sizes, event wake-up and busy
-//!   polling, pinned to cores 0 and 1;
+//!   serializing, copying Unix-socket transport, five payload sizes, event wake-up (with
+//!   idle CPUs polling under a CPU latency limit of 0, and with them allowed to sleep) and
+//!   busy polling, pinned to cores 0 and 1;
 //! - [`pipeline`]: the real five-process closed loop in realtime at 30 and 120 fps, and at
-//!   30 fps under SCHED_FIFO (where permitted) to separate scheduling delay from the work;
+//!   30 fps with the CPU latency limit and under SCHED_FIFO (each where permitted), to
+//!   separate wake-up and scheduling delay from the work;
 //! - [`compute`]: detection + pose, rendering, controller and plant steps per operation.
 //!
 //! Before each part the machine's other load is sampled ([`sysload`]); the machine is
