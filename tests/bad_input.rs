@@ -54,6 +54,12 @@ const CASES: &[Case] = &[
         expect: &["bad.toml", "controller.lambda_v_per_s", "> 0"],
     },
     Case {
+        name: "cpu latency limit out of range",
+        file: Source::Paper,
+        args: &["--set", "supervisor.cpu_latency_limit_us=5000000"],
+        expect: &["paper.toml", "supervisor.cpu_latency_limit_us", "at most"],
+    },
+    Case {
         name: "missing file",
         file: Source::Path("/nonexistent/keepsight.toml"),
         args: &[],

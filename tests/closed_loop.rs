@@ -120,6 +120,35 @@ fn short_scenario_converges_in_realtime() {
 }
 
 #[test]
+fn a_cpu_latency_limit_is_held_where_permitted_and_reported() {
+    let sb = Sandbox::new();
+    let run = sb.run(
+        "cpu-poll",
+        PAPER,
+        &["--set", "supervisor.cpu_latency_limit_us=0"],
+    );
+    run.assert_exit(0);
+    let s = run.summary();
+    assert_converged(&s);
+    // Writing /dev/cpu_dma_latency needs root: then the run holds the limit, else it warns.
+    let permitted = std::fs::OpenOptions::new()
+        .write(true)
+        .open("/dev/cpu_dma_latency")
+        .is_ok();
+    let report = run.file("report.md").unwrap();
+    if permitted {
+        assert_eq!(s["tuning"]["cpu_latency_limit_us"], 0, "{:#}", s["tuning"]);
+        assert!(report.contains("| CPU latency limit | 0 µs |"), "{report}");
+    } else {
+        assert!(s["tuning"]["cpu_latency_limit_us"].is_null());
+        let stderr = String::from_utf8_lossy(&run.output.stderr);
+        assert!(stderr.contains("CPU latency limit not applied"), "{stderr}");
+    }
+    assert!(s["tuning"]["realtime_priority"].is_null());
+    assert!(sb.leftovers().is_empty(), "{:?}", sb.leftovers());
+}
+
+#[test]
 fn counter_clockwise_scenario_converges() {
     let sb = Sandbox::new();
     let run = sb.run("ccw", "configs/ccw.toml", &[]);
