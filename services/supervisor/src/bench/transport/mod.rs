@@ -372,10 +372,18 @@ mod tests {
     #[test]
     fn every_case_once_interleaved() {
         let all = Case::all();
-        assert_eq!(all.len(), PAYLOADS.len() * 4);
+        let per_payload = TransportKind::ALL.len() * WakeMode::ALL.len();
+        assert_eq!(all.len(), PAYLOADS.len() * per_payload);
+        let distinct: std::collections::HashSet<_> = all
+            .iter()
+            .map(|c| (c.transport, c.wake, c.payload_bytes))
+            .collect();
+        assert_eq!(distinct.len(), all.len(), "every case once");
         assert_eq!(all[0].transport, TransportKind::ZeroCopy);
         assert_eq!(all[1].transport, TransportKind::Socket);
-        assert_eq!(all[0].payload_bytes, all[3].payload_bytes);
+        assert_eq!(all[0].wake, all[1].wake, "both transports back to back");
+        assert_eq!(all[0].payload_bytes, all[per_payload - 1].payload_bytes);
+        assert_ne!(all[0].payload_bytes, all[per_payload].payload_bytes);
         let q = payload_qos();
         assert_eq!((q.max_subscribers, q.subscriber_buffer), (1, 1));
     }
