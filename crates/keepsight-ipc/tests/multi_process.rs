@@ -283,3 +283,53 @@ fn namespaces_with_the_same_topics_do_not_see_each_other() {
     a.assert_clean_after_exit();
     b.assert_clean_after_exit();
 }
+
+#[test]
+fn footprint_measures_every_topic_and_leaves_nothing() {
+    let s = Scratch::new("footprint");
+    let out = s.run(&["footprint"]);
+    assert!(out.status.success(), "{out:?}");
+    let text = String::from_utf8(out.stdout).unwrap();
+    for topic in [
+        topics::CAMERA_FRAME,
+        topics::VISION_POSE,
+        topics::CONTROL_COMMAND,
+        topics::PLANT_STATE,
+        topics::CONTROL_STATUS,
+    ] {
+        let row = text
+            .lines()
+            .find(|l| l.starts_with(&format!("| `{topic}` |")))
+            .unwrap_or_else(|| panic!("no row for {topic}: {text}"));
+        let kib: f64 = row
+            .rsplit('|')
+            .nth(1)
+            .unwrap()
+            .trim()
+            .trim_end_matches(" KiB")
+            .parse()
+            .unwrap();
+        assert!(kib > 100.0, "{topic}: {kib} KiB");
+    }
+    assert!(s.ns.leftovers().is_empty(), "{:?}", s.ns.leftovers());
+
+    // A namespace in use is refused: the measurement would be wrong and removal unsafe.
+    let (mut holder, _reader) = s.start_ready(&[
+        "publish",
+        topics::VISION_POSE,
+        "--count",
+        "1",
+        "--linger-ms",
+        "20000",
+    ]);
+    let refused = s.run(&["footprint"]);
+    let _ = holder.kill();
+    let _ = holder.wait();
+    assert!(!refused.status.success());
+    let err = String::from_utf8_lossy(&refused.stderr);
+    assert!(err.contains("is in use"), "{err}");
+    // The killed holder's resources are the test's to remove.
+    s.ns.cleanup_dead_nodes();
+    s.ns.remove_all().unwrap();
+    assert!(s.ns.leftovers().is_empty(), "{:?}", s.ns.leftovers());
+}

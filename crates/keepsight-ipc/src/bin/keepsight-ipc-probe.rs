@@ -205,6 +205,9 @@ fn main() {
 
 fn run(cli: &Cli) -> Result<(), Box<dyn std::error::Error>> {
     let ns = RunNamespace::new(&cli.run_id)?;
+    if matches!(cli.command, Command::Footprint) {
+        return footprint_in_fresh(&ns);
+    }
     let me = Participant::join(&ns, &format!("probe-{}", std::process::id()))?;
     match &cli.command {
         Command::Publish {
@@ -271,7 +274,7 @@ fn run(cli: &Cli) -> Result<(), Box<dyn std::error::Error>> {
             println!("verified {received} wakes {wakes}");
             Ok(())
         }
-        Command::Footprint => footprint(&ns, &me),
+        Command::Footprint => unreachable!("handled above"),
         Command::SubscribeMismatched => {
             #[derive(Debug, Clone, Copy, ZeroCopySend)]
             #[repr(C)]
@@ -409,6 +412,23 @@ fn shm_bytes(ns: &RunNamespace) -> std::collections::BTreeMap<String, u64> {
         .filter(|p| p.starts_with(keepsight_ipc::SHM_DIR))
         .filter_map(|p| Some((p.display().to_string(), std::fs::metadata(&p).ok()?.len())))
         .collect()
+}
+
+/// Measures the footprint in `ns`, which must be unused (the measurement is what the topics
+/// add), and removes the namespace afterwards, so nothing is left behind.
+fn footprint_in_fresh(ns: &RunNamespace) -> Result<(), Box<dyn std::error::Error>> {
+    if !ns.leftovers().is_empty() {
+        return Err(format!(
+            "run id `{}` is in use (shared memory or root directory exists); footprint needs an unused run id",
+            ns.run_id()
+        )
+        .into());
+    }
+    let me = Participant::join(ns, &format!("probe-{}", std::process::id()))?;
+    let result = footprint(ns, &me);
+    drop(me);
+    ns.remove_all()?;
+    result
 }
 
 /// Opens each topic with one publisher and one subscriber and reports the shared memory that
