@@ -60,13 +60,7 @@ fn drive_in(
                         Wake::Tick => apply(pacer.on_idle(Instant::now()), &mut pacer, &mut send),
                         _ => Ok(false),
                     };
-                    step.map(|done| {
-                        if done {
-                            ControlFlow::Break(())
-                        } else {
-                            ControlFlow::Continue(())
-                        }
-                    })
+                    step.map(stop_when)
                 },
             )?;
         }
@@ -210,13 +204,7 @@ pub fn serve(spec: &PeerSpec, rx: &mut Receiver) -> Result<(), TransportError> {
                         )),
                         _ => Ok(false),
                     };
-                    step.map(|done| {
-                        if done {
-                            ControlFlow::Break(())
-                        } else {
-                            ControlFlow::Continue(())
-                        }
-                    })
+                    step.map(stop_when)
                 },
             )?;
             Ok(())
@@ -246,5 +234,14 @@ pub fn serve(spec: &PeerSpec, rx: &mut Receiver) -> Result<(), TransportError> {
                 }
             }
         }
+    }
+}
+
+/// The wait loop's flow for a step that reports whether the case is done.
+fn stop_when(done: bool) -> ControlFlow<()> {
+    if done {
+        ControlFlow::Break(())
+    } else {
+        ControlFlow::Continue(())
     }
 }
