@@ -15,6 +15,8 @@ use std::path::{Path, PathBuf};
 pub struct DeviceSource {
     capture: VideoCapture,
     path: PathBuf,
+    /// `camera.device.path = "..."`, named in conversion errors (formatted once, not per frame).
+    source_name: String,
     width_px: u32,
     height_px: u32,
     fps: f64,
@@ -63,6 +65,7 @@ impl DeviceSource {
         let fps = capture.get(videoio::CAP_PROP_FPS)?;
         Ok(DeviceSource {
             capture,
+            source_name: format!("camera.device.path = \"{}\"", path.display()),
             path,
             width_px: camera.width_px,
             height_px: camera.height_px,
@@ -92,14 +95,13 @@ impl DeviceSource {
                 reason: "the device stopped delivering frames".into(),
             });
         }
-        let name = format!("camera.device.path = \"{}\"", self.path.display());
         convert_to_gray_into(
             &self.decoded,
             dst,
             self.width_px,
             self.height_px,
             stride_bytes,
-            &name,
+            &self.source_name,
         )?;
         let header = gray8_header(
             self.seq,

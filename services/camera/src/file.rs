@@ -11,13 +11,14 @@ use keepsight_msgs::FrameHeader;
 use opencv::core::Mat;
 use opencv::prelude::*;
 use opencv::videoio::{self, VideoCapture};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// An open recording.
 #[derive(Debug)]
 pub struct FileSource {
     capture: VideoCapture,
-    path: PathBuf,
+    /// `camera.file.path = "..."`, named in conversion errors (formatted once, not per frame).
+    source_name: String,
     width_px: u32,
     height_px: u32,
     fps: f64,
@@ -84,7 +85,7 @@ impl FileSource {
             .transpose()?;
         Ok(FileSource {
             capture,
-            path: path.to_owned(),
+            source_name: format!("camera.file.path = \"{}\"", path.display()),
             width_px,
             height_px,
             fps,
@@ -121,14 +122,13 @@ impl FileSource {
         if !self.capture.read(&mut self.decoded)? || self.decoded.empty() {
             return Ok(None);
         }
-        let name = format!("camera.file.path = \"{}\"", self.path.display());
         convert_to_gray_into(
             &self.decoded,
             dst,
             self.width_px,
             self.height_px,
             stride_bytes,
-            &name,
+            &self.source_name,
         )?;
         let row = self
             .truth
