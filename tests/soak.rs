@@ -15,7 +15,7 @@ use rand::{Rng, SeedableRng};
 use std::collections::BTreeMap;
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Child, Stdio};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -108,7 +108,7 @@ fn observe(base: PathBuf, supervisor: i32, done: Arc<AtomicBool>) -> (u64, Vec<S
         if done.load(Ordering::Relaxed) {
             return (0, vec![]);
         }
-        if ns.nodes().iter().any(|n| n.name == "plant-sim" && n.alive)
+        if ns.nodes().iter().any(|n| n.name == "plant" && n.alive)
             && let Ok(me) = Participant::join(&ns, "soak-observer")
         {
             break me;
@@ -158,16 +158,22 @@ fn check_states(states: &Subscriber<PlantState>, done: &AtomicBool) -> (u64, Vec
     (seen, violations)
 }
 
+/// `summary.json` of a run directory (`null` when missing or not JSON).
+fn summary_of(dir: &Path) -> serde_json::Value {
+    std::fs::read_to_string(dir.join("summary.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str(&t).ok())
+        .unwrap_or_default()
+}
+
 /// Checks what one finished run left; returns the problems found.
 fn check_record(dir: &Path, exit: Option<i32>) -> Vec<String> {
     let mut problems = Vec::new();
-    let summary: Option<serde_json::Value> = std::fs::read_to_string(dir.join("summary.json"))
-        .ok()
-        .and_then(|t| serde_json::from_str(&t).ok());
-    let Some(s) = summary else {
+    let s = summary_of(dir);
+    if s.is_null() {
         problems.push("summary.json missing or not JSON".into());
         return problems;
-    };
+    }
     for key in [
         "converged",
         "final_position_error_m",
@@ -367,6 +373,19 @@ fn soak_random_kills_and_stops() {
             None => vec![format!("did not end within {RUN_TIMEOUT:?}")],
             Some(_) => check_record(&dir, exit),
         };
+        let stop_reason = summary_of(&dir)["stop_reason"]
+            .as_str()
+            .unwrap_or("")
+            .to_owned();
+        if stop_reason == "interrupted" {
+            problems.push("the run ended `interrupted` although nobody asked it to stop".into());
+        }
+        // Stopping and continuing (a debugger, Ctrl-Z + fg) must not cost the run its goal.
+        if faults.iter().all(|f| f.action == Action::StopContinue) && exit != Some(0) {
+            problems.push(format!(
+                "only stop/continue faults, yet not converged ({stop_reason})"
+            ));
+        }
         problems.extend(violations.into_iter().take(3));
         std::thread::sleep(Duration::from_millis(200));
         let alive = processes_mentioning(&format!("run-{sup}-"));
@@ -380,10 +399,7 @@ fn soak_random_kills_and_stops() {
         if !left.is_empty() {
             problems.push(format!("left behind: {left:?}"));
         }
-        let summary: serde_json::Value = std::fs::read_to_string(dir.join("summary.json"))
-            .ok()
-            .and_then(|t| serde_json::from_str(&t).ok())
-            .unwrap_or_default();
+        let summary = summary_of(&dir);
         eprintln!(
             "soak run {runs}: exit {exit:?}, converged {}, stop {}, {} states observed, faults {:?}",
             summary["converged"],
