@@ -1,7 +1,7 @@
 //! `[controller]`: the switched controller's law, sensing, gains and tolerances.
 //!
 //! The laws are the paper's (Gans & Hutchinson, Sec. IV and V) with the sign corrections of
-//! `reference/vision-and-control.md` §1.4; each key names the equation it tunes.
+//! `docs/control.md` §2; each key names the equation it tunes.
 
 use crate::validate::Validator;
 use serde::{Deserialize, Serialize};
@@ -53,7 +53,7 @@ pub struct ControllerConfig {
     /// (Sec. V), rad/s.
     pub epsilon_omega_radps: f64,
     /// The edge target (the paper's alpha, Fig. 4) sits this far inside the image border,
-    /// degrees (vision-and-control.md §1.7 recommends at least 1-2 degrees).
+    /// degrees (docs/control.md §4.6 recommends at least 1-2 degrees).
     pub edge_margin_deg: f64,
     /// A rotation mode (1 or 3) ends when the landmark's extreme LED is this close to its edge
     /// target, degrees.

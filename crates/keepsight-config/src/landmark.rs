@@ -23,8 +23,8 @@ impl Default for LandmarkConfig {
             // `cargo run --release -p keepsight-pose-estimator --example accuracy`; the
             // angle around the landmark is the weak direction, its error grows as d³ / L²),
             // while half hfov - edge margin - atan((L/2)/r*) still leaves ~17.5 deg for the
-            // T-curves. Smaller squares lose the weak direction first (vision-and-control.md
-            // §2.8: 0.2 m at f = 300 px gives 4-17 cm).
+            // T-curves. Smaller squares lose the weak direction first (docs/control.md
+            // §5.7: 0.2 m at f = 300 px gives 4-17 cm).
             side_m: 0.4,
             led_cone_half_angle_deg: 85.0,
         }

@@ -1,4 +1,4 @@
-//! Angle helpers and the planar polar conventions of DESIGN.md.
+//! Angle helpers and the planar polar conventions of docs/design.md §3.
 
 use core::f64::consts::PI;
 use keepsight_msgs::Pose2;

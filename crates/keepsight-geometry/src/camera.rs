@@ -1,5 +1,5 @@
 //! Pinhole camera with OpenCV's radial-tangential distortion, mounted on the robot with its
-//! optical axis along the robot x axis (DESIGN.md), pixel u to the right and v down.
+//! optical axis along the robot x axis (docs/design.md §3.3), pixel u to the right and v down.
 
 use keepsight_msgs::Pose2;
 use nalgebra::{Matrix3, Point3, Rotation3, Vector3};
@@ -122,7 +122,7 @@ impl CameraPose {
 }
 
 /// Camera-to-world rotation R_cw(psi) of a camera whose optical axis is the robot x axis
-/// (vision-and-control.md §2.4).
+/// (docs/control.md §5.4).
 pub fn camera_to_world_rotation(psi_rad: f64) -> Rotation3<f64> {
     let (s, c) = psi_rad.sin_cos();
     Rotation3::from_matrix_unchecked(Matrix3::new(s, 0.0, c, -c, 0.0, s, 0.0, -1.0, 0.0))

@@ -43,7 +43,7 @@ impl Landmark {
 
     /// Signed distance of a world point from the LED plane, metres (positive on the side the
     /// LEDs are seen from). For the goal camera this is the d* of the homography
-    /// H = R + t n*ᵀ/d* (vision-and-control.md §2.1).
+    /// H = R + t n*ᵀ/d* (docs/control.md §5.1).
     pub fn plane_distance_m(&self, p_w: &Point3<f64>) -> f64 {
         p_w.coords.dot(&self.normal_w())
     }
@@ -65,7 +65,7 @@ impl Landmark {
     }
 
     /// The pose from which the goal (reference) image is taken: the goal position, facing the
-    /// landmark centre (phi* = 0, DESIGN.md "Conventions").
+    /// landmark centre (phi* = 0, docs/design.md §3.4).
     pub fn goal_image_pose(&self, goal: &Pose2) -> Pose2 {
         Pose2 {
             x_m: goal.x_m,

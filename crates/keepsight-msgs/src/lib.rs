@@ -5,7 +5,7 @@
 //! and alignment when a process opens a topic, so **bump the `_vN` suffix whenever a layout
 //! or a field's meaning changes**, otherwise two builds could silently disagree.
 //!
-//! Conventions (DESIGN.md): world frame with the landmark centre at the origin, z up; robot
+//! Conventions (docs/design.md §3): world frame, landmark centre at the origin, z up; robot
 //! pose (x, y, psi) with psi counter-clockwise from world x; r = |(x, y)|,
 //! theta = atan2(y, x), phi = wrap(pi + theta - psi) (landmark bearing, positive to the
 //! robot's left). Times are CLOCK_MONOTONIC nanoseconds, or simulated nanoseconds in

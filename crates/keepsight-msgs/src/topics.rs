@@ -1,4 +1,4 @@
-//! Topic names of DESIGN.md's topic table. Every pub-sub topic is paired with an event
+//! Topic names of docs/design.md §2.1's topic table. Every pub-sub topic is paired with an event
 //! service of the same name, so subscribers block on a listener instead of spinning.
 
 /// `[u8]` image + [`crate::FrameHeader`]: camera → pose-estimator, recorder.

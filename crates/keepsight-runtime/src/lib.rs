@@ -20,7 +20,7 @@ use keepsight_ipc::{Participant, RunNamespace};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-/// Exit code for bad input (config, arguments), as DESIGN.md fixes it.
+/// Exit code for bad input (config, arguments), as docs/design.md §7 fixes it.
 pub const EXIT_BAD_INPUT: u8 = 2;
 /// Exit code for a run-time failure.
 pub const EXIT_FAILURE: u8 = 1;

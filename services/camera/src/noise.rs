@@ -1,5 +1,5 @@
 //! Sensor noise: Poisson shot noise on the expected signal (gain 1 e-/DN), Gaussian read
-//! noise, rounding and clipping to 8 bits (vision-and-control.md §4 "Rendering", (a)).
+//! noise, rounding and clipping to 8 bits (docs/control.md §7).
 //!
 //! Background pixels far from every spot all have the same distribution, so their values are
 //! drawn once into a table of independent samples at construction; each frame copies a

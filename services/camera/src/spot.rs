@@ -1,5 +1,5 @@
 //! Photometric model of one LED (or distractor) image: a Gaussian spot whose size and peak
-//! follow the distance (vision-and-control.md §4 "Rendering synthetic LED images", (a)).
+//! follow the distance (docs/control.md §7).
 
 use keepsight_config::SyntheticCameraConfig;
 

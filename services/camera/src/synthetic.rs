@@ -1,7 +1,7 @@
 //! The synthetic camera: renders an 8-bit grayscale frame of the LED landmark (and any
 //! distractor lights) as seen from the robot's true pose, straight into a caller's buffer.
 //!
-//! Model (vision-and-control.md §4 "Rendering synthetic LED images", (a)): each source
+//! Model (docs/control.md §7): each source
 //! projects through the shared camera model (keepsight-geometry, with distortion) to a
 //! point-sampled Gaussian spot whose size and peak follow its distance ([`SpotModel`]);
 //! signal + background get Poisson shot noise and Gaussian read noise, then are rounded and

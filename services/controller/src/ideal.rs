@@ -1,11 +1,11 @@
 //! The ideal switched law of Sec. IV on the state (r, theta, psi), signs corrected
-//! (vision-and-control.md §1.4 items 1, 6-8 and §1.6).
+//! (docs/control.md §2.1, §2.3, §2.4 and §3).
 //!
 //! On a T-curve phi is held at +-phi~: omega = theta' + lambda_omega (phi - phi_target),
-//! which with phi' = theta' - omega (§1.2) gives phi' = -lambda_omega (phi - phi_target), and
-//! the speed is the constant v~. Backward on the left edge is f0 = f_s2
-//! (r' = v~ cos phi~ > 0, theta' = -v~ sin phi~ / r); forward on the right edge is f_s1
-//! (r' < 0, theta' < 0); the counter-clockwise laws mirror them.
+//! which with phi' = theta' - omega (docs/control.md §1.2) gives
+//! phi' = -lambda_omega (phi - phi_target), and the speed is the constant v~. Backward on the
+//! left edge is f0 = f_s2 (r' = v~ cos phi~ > 0, theta' = -v~ sin phi~ / r); forward on the
+//! right edge is f_s1 (r' < 0, theta' < 0); the counter-clockwise laws mirror them.
 
 use crate::law::Edge;
 use crate::measurement::Measurement;

@@ -3,7 +3,8 @@
 //!
 //! * [`crate::ideal`]: the state (r, theta, psi) of Sec. IV. T-curves at the constant
 //!   phi = +-phi~ with the constant speed v~ (f0, f_s1, f_s2 of eqs. (10)-(12), signs as in
-//!   §1.6), the radial law f_s3 (eq. (13) corrected) and rotations in place (f3, eq. (9)).
+//!   docs/control.md §3), the radial law f_s3 (eq. (13) corrected) and rotations in place
+//!   (f3, eq. (9)).
 //! * [`crate::five_mode`]: the image features of Sec. V, u of the leftmost and rightmost
 //!   LED, for the rotation laws (24)/(25) (corrected), and r for the drive laws (26)/(27)
 //!   (corrected to v-commands), each with its epsilon floor.

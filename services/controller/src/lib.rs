@@ -1,10 +1,10 @@
 //! keepsight's switched controllers: the paper's ideal law (Sec. IV) and its five-mode
 //! image-feedback law (Sec. V), clockwise and counter-clockwise, with the sign corrections of
-//! `reference/vision-and-control.md` §1.4-§1.6 (each module says which).
+//! `docs/control.md` §2-§4 (each module says which).
 //!
 //! Pure library: [`Controller::update`] maps one [`Measurement`] to one [`ControlOutput`];
 //! the IPC service (`main.rs`, wired separately) and the supervisor's in-process loop both
-//! drive it. Conventions (DESIGN.md): phi = wrap(pi + theta - psi) positive to the left,
+//! drive it. Conventions (docs/design.md §3): phi = wrap(pi + theta - psi) positive to the left,
 //! e_theta = wrap(theta - theta*) > 0 moves clockwise, r_min = r*, r_max = factor * r*.
 
 mod controller;

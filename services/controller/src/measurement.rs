@@ -124,7 +124,7 @@ impl Measurement {
 }
 
 /// Bearing (phi convention: positive to the left) of an image column u, radians:
-/// u - c_x = -f tan(phi) (vision-and-control.md §1.1), ignoring distortion.
+/// u - c_x = -f tan(phi) (docs/control.md §1.1), ignoring distortion.
 pub fn bearing_of_u(u_px: f64, intrinsics: &CameraIntrinsics) -> f64 {
     -((u_px - intrinsics.cx_px) / intrinsics.fx_px).atan()
 }

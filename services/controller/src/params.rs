@@ -113,7 +113,7 @@ impl Params {
 
     /// Largest angle the landmark's half extent can subtend from distance `r_m`:
     /// asin((L/2) / r), reached when the line of sight is tangent to the circle the LEDs lie
-    /// on (so it bounds every view angle; vision-and-control.md §1.4 item 17).
+    /// on (so it bounds every view angle; docs/control.md §2.9).
     pub fn landmark_half_angle_rad(&self, r_m: f64) -> f64 {
         (self.landmark_half_side_m / r_m.max(self.landmark_half_side_m)).asin()
     }
@@ -124,7 +124,7 @@ impl Params {
         self.edge_bearing_rad - self.landmark_half_angle_rad(r_m)
     }
 
-    /// e_theta = wrap(theta - theta*) (eq. (15) with the wrap of §1.4 item 17).
+    /// e_theta = wrap(theta - theta*) (eq. (15) with the wrap of docs/control.md §2.9).
     pub fn e_theta_rad(&self, theta_rad: f64) -> f64 {
         wrap_angle(theta_rad - self.theta_star_rad)
     }

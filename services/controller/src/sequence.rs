@@ -1,4 +1,4 @@
-//! The mode sequence of Sec. V (Fig. 5) for both directions (vision-and-control.md §1.5):
+//! The mode sequence of Sec. V (Fig. 5) for both directions (docs/control.md §4.1):
 //! which edge each mode uses, where the sequence starts, and when S3 is reached.
 
 use crate::law::Edge;

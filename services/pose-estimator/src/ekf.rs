@@ -5,7 +5,7 @@
 //! The measurement is taken in polar form because its noise is: phi (the landmark centre's
 //! bearing) comes straight from pixels and is precise; r comes from the image size of the
 //! square; theta, the angle around the landmark, comes from perspective and foreshortening and
-//! is the weakly observable one (vision-and-control.md §2.8). Their standard deviations follow
+//! is the weakly observable one (docs/control.md §5.7). Their standard deviations follow
 //! from a centroid noise `sigma_c` (f = focal length, L = side, d = distance, alpha = viewing
 //! angle from the landmark normal):
 //! - sigma_phi = sigma_c / f;

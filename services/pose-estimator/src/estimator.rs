@@ -138,7 +138,7 @@ impl PoseEstimator {
             return out;
         }
         // The landmark centre's bearing straight from the pixels is far more precise than the
-        // heading of the solved pose (§2.8), so phi is measured in the image.
+        // heading of the solved pose (docs/control.md §5.7), so phi is measured in the image.
         let phi = landmark_centre_px(&det.undistorted_px)
             .map(|c| bearing_of_column(&self.camera.intrinsics, c[0]))
             .unwrap_or_else(|| Polar::of(&pose).phi_rad);

@@ -83,7 +83,7 @@ impl GoalFeatures {
 
     /// Averages per-frame detections taken at the goal (the robot standing still, facing the
     /// landmark). d* = f_y L / h with h the mean height of the two vertical sides
-    /// (vision-and-control.md §2.4, last item).
+    /// (docs/control.md §5.5).
     pub fn from_detections(
         detections: &[LedDetection],
         intrinsics: &CameraIntrinsics,

@@ -1,14 +1,14 @@
 //! The paper's pose reconstruction: homography goal → current image of the planar LED square,
 //! Euclidean decomposition, choice of the physical solution, planar pose
-//! (vision-and-control.md §2.1–§2.4).
+//! (docs/control.md §5.1–§5.4).
 //!
 //! With image 1 = goal and image 2 = current, OpenCV's `findHomography(goal, current)` gives
 //! G ~ K (R + t n*ᵀ / d*) K⁻¹ and `decomposeHomographyMat(G, K)` returns (R, t/d*, n*)
 //! candidates, R = R_1to2. `filterHomographyDecompByVisibleRefpoints` keeps those with every
 //! LED in front of both cameras (normalized points, CV_32FC2), and of these the one whose
-//! normal is closest to the known goal-frame normal n* is taken (§2.3). Near the goal,
+//! normal is closest to the known goal-frame normal n* is taken (§5.2). Near the goal,
 //! OpenCV returns a single pure-rotation solution with t = 0 and n = 0 that the visibility
-//! filter would reject: that case is taken as "at the goal position, rotated by R" (§2.3.4).
+//! filter would reject: that case is taken as "at the goal position, rotated by R" (§5.2 item 3).
 //!
 //! The solver works in normalized coordinates (K = I) of a goal camera rolled by
 //! [`VIRTUAL_ROLL_RAD`] about its optical axis (see there for why); the roll is undone exactly.
@@ -136,8 +136,8 @@ impl HomographySolver {
         Ok(Some((self.pose(&r, &t), HomographyCase::Decomposed)))
     }
 
-    /// Robot pose from R = R_1to2 and t/d* (§2.4): the current camera centre in the goal
-    /// camera frame is p = -Rᵀ (d* t̂), and R_cw = R_cw* Rᵀ.
+    /// Robot pose from R = R_1to2 and t/d* (docs/control.md §5.4): the current camera centre in
+    /// the goal camera frame is p = -Rᵀ (d* t̂), and R_cw = R_cw* Rᵀ.
     fn pose(&self, r: &Matrix3<f64>, t_over_d: &Vector3<f64>) -> Pose2 {
         let p_goal_cam = -(r.transpose() * (t_over_d * self.d_star_m));
         let r_cw_star = self.goal_camera.r_cw.matrix();

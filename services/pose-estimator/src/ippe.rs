@@ -1,5 +1,5 @@
 //! Pose from the known landmark geometry: `solvePnPGeneric` with `SOLVEPNP_IPPE_SQUARE`
-//! (Collins & Bartoli 2014; vision-and-control.md §2.9). No goal image is needed.
+//! (Collins & Bartoli 2014; docs/control.md §5.6). No goal image is needed.
 //!
 //! IPPE returns the two poses of the planar-ambiguity pair. Each is reduced to a planar robot
 //! pose, and the one whose planar pose reprojects the detected LEDs best is kept: that uses

@@ -6,7 +6,7 @@ use nalgebra::{Matrix3, Vector3};
 
 /// Planar robot pose of a camera with camera-to-world rotation `r_cw` and centre `centre_w`
 /// (world frame): position = centre (x, y), heading = direction of the optical axis
-/// z_c = (cos psi, sin psi, 0) projected onto the floor (vision-and-control.md §2.4).
+/// z_c = (cos psi, sin psi, 0) projected onto the floor (docs/control.md §5.4).
 pub fn robot_pose_of_camera(r_cw: &Matrix3<f64>, centre_w: &Vector3<f64>) -> Pose2 {
     Pose2 {
         x_m: centre_w.x,
@@ -26,7 +26,7 @@ pub fn landmark_centre_px(undistorted: &[[f64; 2]; LED_COUNT]) -> Option<[f64; 2
 }
 
 /// Bearing of an undistorted pixel column from the optical axis, positive to the left
-/// (DESIGN.md: u - c_x = -f tan phi).
+/// (docs/design.md §3.3: u - c_x = -f tan phi).
 pub fn bearing_of_column(intrinsics: &CameraIntrinsics, u_px: f64) -> f64 {
     (-(u_px - intrinsics.cx_px) / intrinsics.fx_px).atan()
 }

@@ -1,4 +1,4 @@
-//! Run metrics shared by `sweep` rows and `run` summaries (DESIGN.md `summary.json`).
+//! Run metrics shared by `sweep` rows and `run` summaries (docs/design.md §6.1 `summary.json`).
 
 use crate::trajectory::TrajectoryRow;
 use keepsight_config::Config;
@@ -29,7 +29,7 @@ impl ConvergenceThresholds {
     }
 }
 
-/// Metrics of one run; serializes to the `summary.json` fields DESIGN.md fixes (the runner
+/// Metrics of one run; serializes to the `summary.json` fields of docs/design.md §6.1 (the runner
 /// adds `wall_time_s` and fault fields).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct RunMetrics {

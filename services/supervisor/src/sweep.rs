@@ -10,7 +10,7 @@ use std::path::Path;
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-/// `sweep.csv`'s header (DESIGN.md).
+/// `sweep.csv`'s header (docs/design.md §6.2).
 pub const SWEEP_HEADER: [&str; 10] = [
     "x",
     "y",

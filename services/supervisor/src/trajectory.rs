@@ -1,10 +1,10 @@
-//! One recorded row per frame of a run, and `trajectory.csv` (DESIGN.md columns first, then
-//! extras).
+//! One recorded row per frame of a run, and `trajectory.csv` (docs/design.md §6.1's columns first,
+//! then extras).
 
 use keepsight_msgs::{ControlMode, Direction};
 use std::io::Write;
 
-/// DESIGN.md's trajectory columns, then this loop's extras.
+/// The fixed trajectory columns of docs/design.md §6.1, then this loop's extras.
 pub const TRAJECTORY_HEADER: [&str; 22] = [
     "t_s",
     "x",

@@ -1,7 +1,7 @@
 //! Bright-blob extraction in a region of a Gray8 frame: threshold above the region's
 //! background, 8-connected components with area gating, then an intensity-weighted,
 //! background-subtracted centroid in a window grown by [`WINDOW_GROW_PX`] around each
-//! component (vision-and-control.md §4 "Detection").
+//! component (docs/control.md §6.1).
 
 use core::ffi::c_void;
 use opencv::boxed_ref::BoxedRef;

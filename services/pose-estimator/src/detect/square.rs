@@ -1,11 +1,11 @@
 //! Which four blobs are the LED square, and in which order.
 //!
-//! Ordering (vision-and-control.md §4 "Ordering the 4 points"): split by v into the top two
+//! Ordering (docs/control.md §6.2): split by v into the top two
 //! and the bottom two, then order each pair by u, giving TL, TR, BR, BL (the IPPE_SQUARE
 //! order). This is valid because the square's centre is at camera height, so the camera sits
 //! between the LED rows.
 //!
-//! Plausibility: with an upright camera (no roll or pitch, DESIGN.md) and no distortion, a
+//! Plausibility: with an upright camera (no roll or pitch, docs/design.md §3.3), no distortion, a
 //! vertical side of the square projects to a vertical segment whose midpoint lies on the
 //! horizon row (the image row of the camera height, v = c_y at the goal). So TL and BL share
 //! u, TR and BR share u, and both sides are centred on the horizon. These hold for every

@@ -122,7 +122,7 @@ pub fn compare_with_iceoryx2(b: &BenchFile) -> Vec<Comparison> {
                 id: id.into(),
                 published: published.into(),
                 published_ns,
-                source: "shared/reference/iceoryx2-0.10.md section 7 (iceoryx2 README, internal/plots/*.dat, benchmarks/)".into(),
+                source: "iceoryx2 v0.10 README, internal/plots/*.dat, benchmarks/ (eclipse-iceoryx/iceoryx2)".into(),
                 measured_id,
                 measured_ns,
                 ratio: measured_ns.map(|m| m / published_ns),

@@ -1,5 +1,5 @@
 //! The run directory: `trajectory.csv`, `summary.json`, `report.md`, `trajectory.svg` and
-//! `errors.svg` (DESIGN.md "Output files of run"), and `latency.csv` (per frame, realtime).
+//! `errors.svg` (docs/design.md §6.1), and `latency.csv` (per frame, realtime).
 
 use crate::metrics::RunMetrics;
 use crate::run::StopReason;
@@ -31,7 +31,7 @@ pub struct FaultReport {
 /// `summary.json`.
 #[derive(Debug, Clone, Serialize)]
 pub struct Summary {
-    /// DESIGN.md's metrics (converged, final errors, max |phi|, FOV violations, ...).
+    /// docs/design.md §6.1's metrics (converged, final errors, max |phi|, FOV violations, ...).
     #[serde(flatten)]
     pub metrics: RunMetrics,
     /// Wall-clock duration of the run (start of the first service to the last report), s.
