@@ -1,5 +1,4 @@
-//! The five-mode image-feedback law of Sec. V, signs corrected (docs/control.md
-//! §2.5-§2.7).
+//! The five-mode image-feedback law of Sec. V, signs corrected (docs/control.md §2.5-§2.7).
 //!
 //! Rotation laws: the printed (24) omega = lambda_omega (-alpha - u_1) and (25)
 //! omega = lambda_omega (alpha - u_2) send the features to the wrong edges under eq. (1)/(3).
