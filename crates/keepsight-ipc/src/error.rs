@@ -74,6 +74,27 @@ pub enum IpcError {
         /// iceoryx2's error.
         detail: String,
     },
+    /// The base directory of the run namespaces cannot be used safely.
+    #[error(
+        "IPC base directory {path} {reason}: point KEEPSIGHT_IPC_DIR at a private directory of \
+         your own, e.g. `export KEEPSIGHT_IPC_DIR=$(mktemp -d /tmp/ks.XXXXXX)`"
+    )]
+    BaseDir {
+        /// The base directory.
+        path: String,
+        /// Why it was refused.
+        reason: String,
+    },
+    /// A path in the namespace's place is not provably keepsight's: it was left alone.
+    #[error("run namespace `{run_id}`: left {path} alone: {reason}")]
+    NotOurs {
+        /// The run namespace.
+        run_id: String,
+        /// The path left alone.
+        path: String,
+        /// Why it is not provably keepsight's.
+        reason: String,
+    },
     /// A file-system operation on the namespace failed.
     #[error("run namespace `{run_id}`: {operation} {path}: {source}")]
     Io {

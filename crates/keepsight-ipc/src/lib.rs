@@ -9,25 +9,27 @@
 //!   returning on SIGINT/SIGTERM;
 //! - [`qos_for`]: the per-topic shared-memory sizing every process shares.
 
+mod base_dir;
 mod clock;
 mod contract;
 mod error;
 mod namespace;
 mod ports;
 mod qos;
+mod stale;
 mod wait;
 
+pub use base_dir::{DEFAULT_IPC_BASE_PREFIX, IPC_BASE_ENV, default_ipc_base, ipc_base};
 pub use clock::monotonic_ns;
 pub use contract::Contract;
 pub use error::IpcError;
-pub use namespace::{
-    CleanupReport, DEFAULT_IPC_BASE, IPC_BASE_ENV, NodeInfo, RUN_ID_ENV, RunNamespace, SHM_DIR,
-};
+pub use namespace::{CleanupReport, NodeInfo, RUN_ID_ENV, RunNamespace, SHM_DIR};
 pub use ports::{
     DATA_EVENT, Frame, FrameLoan, FramePublisher, FrameSubscriber, Ipc, PUBLISHER_DEAD_EVENT,
     Participant, Publisher, Subscriber, Wakeable,
 };
 pub use qos::{TopicQos, chunks_per_publisher, qos_for};
+pub use stale::{MARKER_FILE, ORPHAN_MIN_AGE};
 pub use wait::{LoopExit, WaitInput, Wake, run_wait_loop, try_run_wait_loop};
 
 /// Routes iceoryx2's own log records (target `iceoryx2_bb_loggers`) at `level` and above into

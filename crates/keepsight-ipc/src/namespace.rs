@@ -1,17 +1,17 @@
 //! A run namespace: its own iceoryx2 `global.prefix` and root path, derived from a run id, so
 //! two runs (or two tests) on one machine never see each other.
 
+use crate::base_dir::{self, IPC_BASE_ENV, current_uid};
 use crate::error::IpcError;
+use crate::stale::{self, MARKER_FILE};
 use iceoryx2::node::NodeView;
 use iceoryx2::prelude::*;
+use std::io::Write;
+use std::os::unix::fs::{DirBuilderExt, MetadataExt, OpenOptionsExt, PermissionsExt};
 use std::path::{Path as StdPath, PathBuf};
 
 /// Environment variable that carries the run id to child processes.
 pub const RUN_ID_ENV: &str = "KEEPSIGHT_RUN_ID";
-/// Environment variable that overrides the base directory of namespace root paths.
-pub const IPC_BASE_ENV: &str = "KEEPSIGHT_IPC_DIR";
-/// Default base directory of namespace root paths.
-pub const DEFAULT_IPC_BASE: &str = "/tmp/keepsight";
 /// Where iceoryx2 puts its shared-memory segments on Linux.
 pub const SHM_DIR: &str = "/dev/shm";
 const CONTRACT_FILE: &str = "keepsight-contract";
@@ -50,13 +50,10 @@ pub struct RunNamespace {
 }
 
 impl RunNamespace {
-    /// The namespace of `run_id` under the default base directory (or `$KEEPSIGHT_IPC_DIR`).
-    /// Run ids are 1-48 characters of `[A-Za-z0-9_-]`.
+    /// The namespace of `run_id` under the default base directory `/tmp/keepsight-<uid>`
+    /// (or `$KEEPSIGHT_IPC_DIR`). Run ids are 1-48 characters of `[A-Za-z0-9_-]`.
     pub fn new(run_id: &str) -> Result<Self, IpcError> {
-        let base = std::env::var_os(IPC_BASE_ENV)
-            .map(PathBuf::from)
-            .unwrap_or_else(|| PathBuf::from(DEFAULT_IPC_BASE));
-        Self::with_base(run_id, &base)
+        Self::with_base(run_id, &base_dir::ipc_base())
     }
 
     /// The namespace of the run id in `$KEEPSIGHT_RUN_ID` (set by the supervisor for children).
@@ -154,7 +151,7 @@ impl RunNamespace {
             path: self.root.display().to_string(),
             source,
         };
-        std::fs::create_dir_all(&self.root).map_err(|e| io("create", e))?;
+        self.ensure_root()?;
         let path = self.root.join(CONTRACT_FILE);
         let ours = crate::contract::Contract::of_this_build();
         match std::fs::read_to_string(&path) {
@@ -215,42 +212,181 @@ impl RunNamespace {
 
     /// Every file this namespace has in `/dev/shm` and its root directory (if it exists).
     pub fn leftovers(&self) -> Vec<PathBuf> {
-        let mut out: Vec<PathBuf> = std::fs::read_dir(SHM_DIR)
-            .into_iter()
-            .flatten()
-            .flatten()
-            .filter(|e| e.file_name().to_string_lossy().starts_with(&self.prefix))
-            .map(|e| e.path())
-            .collect();
-        if self.root.exists() {
+        let mut out = self.shm_files();
+        if std::fs::symlink_metadata(&self.root).is_ok() {
             out.push(self.root.clone());
         }
         out
     }
 
-    /// Removes everything the namespace created: its shared-memory files and its root
-    /// directory. Call only when no process of the run is alive any more.
-    pub fn remove_all(&self) -> Result<(), IpcError> {
-        for path in self.leftovers() {
-            let result = if path.is_dir() {
-                std::fs::remove_dir_all(&path)
-            } else {
-                std::fs::remove_file(&path)
+    fn shm_files(&self) -> Vec<PathBuf> {
+        std::fs::read_dir(SHM_DIR)
+            .into_iter()
+            .flatten()
+            .flatten()
+            .filter(|e| e.file_name().to_string_lossy().starts_with(&self.prefix))
+            .map(|e| e.path())
+            .collect()
+    }
+
+    /// The base directory holding this namespace's root.
+    pub fn base(&self) -> &StdPath {
+        self.root.parent().unwrap_or(StdPath::new("/"))
+    }
+
+    /// Creates the namespace for a new run: checks (or creates, mode 0700) the base
+    /// directory, creates the root directory (mode 0700, must not exist yet) with its
+    /// [`MARKER_FILE`], creates iceoryx2's management segment and takes away the group and
+    /// other access iceoryx2 gives it. Errors name the directory and, for an unusable base
+    /// directory, `KEEPSIGHT_IPC_DIR`.
+    pub fn create(&self) -> Result<(), IpcError> {
+        base_dir::prepare(self.base())?;
+        match std::fs::symlink_metadata(&self.root) {
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+                self.ensure_root().inspect_err(|_| {
+                    let _ = self.remove_all();
+                })
+            }
+            _ => Err(IpcError::NotOurs {
+                run_id: self.run_id.clone(),
+                path: self.root.display().to_string(),
+                reason: "it exists already; a new run needs a fresh namespace".into(),
+            }),
+        }
+    }
+
+    /// Creates the root directory with its marker if it is missing (the first process of a
+    /// run does), after checking the base directory.
+    fn ensure_root(&self) -> Result<(), IpcError> {
+        let io = |operation, source| IpcError::Io {
+            run_id: self.run_id.clone(),
+            operation,
+            path: self.root.display().to_string(),
+            source,
+        };
+        base_dir::prepare(self.base())?;
+        match std::fs::DirBuilder::new().mode(0o700).create(&self.root) {
+            Ok(()) => {}
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => return Ok(()),
+            Err(e) => return Err(io("create", e)),
+        }
+        let mut marker = std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .mode(0o600)
+            .open(self.root.join(MARKER_FILE))
+            .map_err(|e| io("create marker in", e))?;
+        writeln!(
+            marker,
+            "{}\nkeepsight run namespace (uid {}); removed by keepsight once no process of the run is alive",
+            self.run_id,
+            current_uid()
+        )
+        .map_err(|e| io("write marker in", e))?;
+        // iceoryx2 creates its management segment with the first node, world-writable
+        // (hard-coded); create it now through a short-lived node and restrict it at once.
+        let probe: NodeName = "keepsight-namespace"
+            .try_into()
+            .map_err(|e| IpcError::port("node", "name node", e))?;
+        let node = NodeBuilder::new()
+            .name(&probe)
+            .config(&self.config)
+            .create::<ipc::Service>()
+            .map_err(|e| IpcError::port("node", "create node", e))?;
+        drop(node);
+        self.restrict_shm_permissions()?;
+        Ok(())
+    }
+
+    /// Takes group and other access away from every shared-memory file of this namespace
+    /// (never following symlinks); returns how many it changed. A file with this
+    /// namespace's prefix that is not a regular file of the current user (squatted by
+    /// someone else) is an error.
+    pub fn restrict_shm_permissions(&self) -> Result<u32, IpcError> {
+        let mut changed = 0;
+        for path in self.shm_files() {
+            let Ok(link) = std::fs::symlink_metadata(&path) else {
+                continue;
             };
-            match result {
+            if !link.is_file() || link.uid() != current_uid() {
+                return Err(IpcError::NotOurs {
+                    run_id: self.run_id.clone(),
+                    path: path.display().to_string(),
+                    reason: format!(
+                        "shared memory with this run's prefix belongs to uid {} or is not a regular file; \
+                         another user may be interfering, not using it",
+                        link.uid()
+                    ),
+                });
+            }
+            let file = match std::fs::OpenOptions::new()
+                .read(true)
+                .custom_flags(libc::O_NOFOLLOW | libc::O_NONBLOCK | libc::O_CLOEXEC)
+                .open(&path)
+            {
+                Ok(f) => f,
+                // Removed meanwhile, or not readable yet (iceoryx2 initialises write-only).
+                Err(_) => continue,
+            };
+            let Ok(meta) = file.metadata() else { continue };
+            let mode = meta.mode() & 0o7777;
+            if !meta.is_file() || meta.uid() != current_uid() || mode & 0o077 == 0 {
+                continue;
+            }
+            file.set_permissions(std::fs::Permissions::from_mode(mode & 0o700))
+                .map_err(|source| IpcError::Io {
+                    run_id: self.run_id.clone(),
+                    operation: "restrict permissions of",
+                    path: path.display().to_string(),
+                    source,
+                })?;
+            changed += 1;
+        }
+        Ok(changed)
+    }
+
+    /// Removes everything the namespace created and can prove it created: its
+    /// shared-memory files owned by the current user, and its root directory if it carries
+    /// the namespace's marker (see [`crate::stale::prove_run_root`]). Never follows
+    /// symlinks. Call only when no process of the run is alive any more. A root directory
+    /// that is not provably keepsight's is left alone and reported as [`IpcError::NotOurs`].
+    pub fn remove_all(&self) -> Result<(), IpcError> {
+        let uid = current_uid();
+        let remove_err = |path: &StdPath, source| IpcError::Io {
+            run_id: self.run_id.clone(),
+            operation: "remove",
+            path: path.display().to_string(),
+            source,
+        };
+        for path in self.shm_files() {
+            let Ok(meta) = std::fs::symlink_metadata(&path) else {
+                continue;
+            };
+            if !meta.is_file() || meta.uid() != uid {
+                continue;
+            }
+            match std::fs::remove_file(&path) {
                 Ok(()) => {}
                 Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
-                Err(source) => {
-                    return Err(IpcError::Io {
-                        run_id: self.run_id.clone(),
-                        operation: "remove",
-                        path: path.display().to_string(),
-                        source,
-                    });
-                }
+                Err(e) => return Err(remove_err(&path, e)),
             }
         }
-        Ok(())
+        if std::fs::symlink_metadata(&self.root).is_err() {
+            return Ok(());
+        }
+        if let Err(reason) = stale::prove_run_root(&self.root, &self.run_id, uid) {
+            return Err(IpcError::NotOurs {
+                run_id: self.run_id.clone(),
+                path: self.root.display().to_string(),
+                reason,
+            });
+        }
+        // remove_dir_all does not follow symlinks inside the tree.
+        match std::fs::remove_dir_all(&self.root) {
+            Ok(()) => Ok(()),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(()),
+            Err(e) => Err(remove_err(&self.root, e)),
+        }
     }
 
     /// Whether any node of this namespace is alive.
@@ -258,26 +394,34 @@ impl RunNamespace {
         self.nodes().iter().any(|n| n.alive)
     }
 
-    /// Removes the namespaces of earlier runs under this namespace's base directory whose
-    /// processes are all dead; returns the run ids removed. A namespace without any node that
-    /// is younger than 10 s counts as still starting and is left alone.
+    /// Removes what earlier runs left behind; returns the run ids cleaned.
+    ///
+    /// - Namespaces under this namespace's base directory that are provably keepsight's (a
+    ///   real directory of the current user with a matching [`MARKER_FILE`]) and whose
+    ///   nodes are all dead. One without any node that is younger than 10 s counts as still
+    ///   starting and is left alone. Anything else under the base directory is never touched.
+    /// - Shared memory of supervisor runs (`/dev/shm/ks_run-<pid>-<stamp>_…`) whose root
+    ///   directory is gone: removed when the file is the current user's, its supervisor pid
+    ///   is dead, it is older than [`crate::stale::ORPHAN_MIN_AGE`] and no live process
+    ///   maps any shared memory of that run.
     pub fn remove_stale_runs(&self) -> Vec<String> {
-        let Some(base) = self.root.parent() else {
-            return Vec::new();
-        };
+        let base = self.base().to_path_buf();
+        let uid = current_uid();
         let mut removed = Vec::new();
-        for entry in std::fs::read_dir(base).into_iter().flatten().flatten() {
+        for entry in std::fs::read_dir(&base).into_iter().flatten().flatten() {
             let id = entry.file_name().to_string_lossy().into_owned();
-            if id == self.run_id || !entry.path().is_dir() {
+            if id == self.run_id {
                 continue;
             }
-            let Ok(ns) = RunNamespace::with_base(&id, base) else {
+            let Ok(ns) = RunNamespace::with_base(&id, &base) else {
                 continue;
             };
+            if stale::prove_run_root(&ns.root, &id, uid).is_err() {
+                continue;
+            }
             let nodes = ns.nodes();
             let starting = nodes.is_empty()
-                && entry
-                    .metadata()
+                && std::fs::symlink_metadata(ns.root.join(MARKER_FILE))
                     .and_then(|m| m.modified())
                     .ok()
                     .and_then(|t| t.elapsed().ok())
@@ -287,6 +431,59 @@ impl RunNamespace {
                 if ns.remove_all().is_ok() {
                     removed.push(id);
                 }
+            }
+        }
+        removed.extend(self.remove_orphaned_shm());
+        removed
+    }
+
+    /// The shared-memory half of [`Self::remove_stale_runs`]: supervisor runs whose root
+    /// directory is gone (or lives under another base directory).
+    fn remove_orphaned_shm(&self) -> Vec<String> {
+        let uid = current_uid();
+        let mut candidates: std::collections::BTreeMap<String, Vec<PathBuf>> = Default::default();
+        for entry in std::fs::read_dir(SHM_DIR).into_iter().flatten().flatten() {
+            let name = entry.file_name().to_string_lossy().into_owned();
+            let Some((id, pid)) = stale::parse_run_shm_name(&name) else {
+                continue;
+            };
+            if id == self.run_id || std::fs::symlink_metadata(self.base().join(id)).is_ok() {
+                continue;
+            }
+            let Ok(meta) = std::fs::symlink_metadata(entry.path()) else {
+                continue;
+            };
+            let old = meta
+                .modified()
+                .ok()
+                .and_then(|t| t.elapsed().ok())
+                .is_some_and(|age| age >= stale::ORPHAN_MIN_AGE);
+            if meta.is_file() && meta.uid() == uid && old && !stale::pid_alive(pid) {
+                candidates
+                    .entry(id.to_owned())
+                    .or_default()
+                    .push(entry.path());
+            }
+        }
+        if candidates.is_empty() {
+            return Vec::new();
+        }
+        let mapped = stale::mapped_run_ids();
+        let mut removed = Vec::new();
+        for (id, files) in candidates {
+            if mapped.contains(&id) {
+                continue;
+            }
+            let mut all_gone = true;
+            for file in &files {
+                match std::fs::remove_file(file) {
+                    Ok(()) => {}
+                    Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+                    Err(_) => all_gone = false,
+                }
+            }
+            if all_gone {
+                removed.push(id);
             }
         }
         removed
@@ -310,7 +507,7 @@ mod tests {
     fn fresh_run_ids_fit_the_default_directory_for_any_pid() {
         let id = RunNamespace::fresh_run_id(4_194_304);
         assert!(id.starts_with("run-4194304-") && id.len() == 18, "{id}");
-        assert!(RunNamespace::with_base(&id, std::path::Path::new(DEFAULT_IPC_BASE)).is_ok());
+        assert!(RunNamespace::with_base(&id, &crate::base_dir::default_ipc_base()).is_ok());
     }
 
     #[test]

@@ -158,6 +158,11 @@ pub fn run(request: &RunRequest, config: &Config) -> Result<Summary, RunError> {
     // A run id is always valid; what can fail is a KEEPSIGHT_IPC_DIR too long for sockets.
     let ns = RunNamespace::new(&run_id)
         .map_err(|e| RunError::Rejected(format!("{}: {e}", keepsight_ipc::IPC_BASE_ENV)))?;
+    // A private base directory of this user, a fresh marked root, no world-writable shm.
+    ns.create().map_err(|e| match e {
+        keepsight_ipc::IpcError::BaseDir { .. } => RunError::Rejected(e.to_string()),
+        e => RunError::Failed(e.to_string()),
+    })?;
     let stale = ns.remove_stale_runs();
     if !stale.is_empty() {
         tracing::info!(runs = ?stale, "removed shared memory of dead earlier runs");
