@@ -527,4 +527,60 @@ mod tests {
         assert_ne!(a.prefix(), b.prefix());
         assert_ne!(a.root(), b.root());
     }
+
+    fn scratch(tag: &str) -> (tempfile::TempDir, RunNamespace) {
+        let base = tempfile::tempdir().unwrap();
+        let id = format!("t{}-{tag}", std::process::id());
+        let ns = RunNamespace::with_base(&id, base.path()).unwrap();
+        (base, ns)
+    }
+
+    #[test]
+    fn a_created_namespace_is_private_and_its_management_segment_not_world_writable() {
+        let (_base, ns) = scratch("create");
+        ns.create().unwrap();
+        let root = std::fs::symlink_metadata(ns.root()).unwrap();
+        assert_eq!(root.mode() & 0o777, 0o700);
+        let marker = std::fs::read_to_string(ns.root().join(MARKER_FILE)).unwrap();
+        assert_eq!(marker.lines().next(), Some(ns.run_id()));
+        let shm = ns.shm_files();
+        assert!(
+            shm.iter()
+                .any(|p| p.to_string_lossy().ends_with("global_mgmt")),
+            "{shm:?}"
+        );
+        for p in &shm {
+            let mode = std::fs::symlink_metadata(p).unwrap().mode() & 0o777;
+            assert_eq!(mode & 0o077, 0, "{} {mode:o}", p.display());
+        }
+        assert!(
+            ns.create().is_err(),
+            "a second create must not reuse the root"
+        );
+        ns.remove_all().unwrap();
+        assert!(ns.leftovers().is_empty(), "{:?}", ns.leftovers());
+    }
+
+    #[test]
+    fn remove_all_leaves_an_unmarked_root_and_a_symlinked_root_alone() {
+        let (base, ns) = scratch("unmarked");
+        std::fs::create_dir(ns.root()).unwrap();
+        std::fs::write(ns.root().join("data.txt"), "mine").unwrap();
+        assert!(matches!(ns.remove_all(), Err(IpcError::NotOurs { .. })));
+        assert!(ns.root().join("data.txt").exists());
+        std::fs::remove_dir_all(ns.root()).unwrap();
+
+        let target = base.path().join("user-data");
+        std::fs::create_dir(&target).unwrap();
+        std::fs::write(target.join(MARKER_FILE), format!("{}\n", ns.run_id())).unwrap();
+        std::os::unix::fs::symlink(&target, ns.root()).unwrap();
+        assert!(matches!(ns.remove_all(), Err(IpcError::NotOurs { .. })));
+        assert!(
+            std::fs::symlink_metadata(ns.root())
+                .unwrap()
+                .file_type()
+                .is_symlink()
+        );
+        assert!(target.join(MARKER_FILE).exists());
+    }
 }
