@@ -214,7 +214,7 @@ impl CameraConfig {
         );
         v.positive("camera.synthetic.min_spot_sigma_px", s.min_spot_sigma_px);
         v.non_negative("camera.synthetic.read_noise_dn", s.read_noise_dn);
-        v.non_negative("camera.synthetic.exposure_ms", s.exposure_ms);
+        v.non_negative_at_most("camera.synthetic.exposure_ms", s.exposure_ms, 1_000.0, "ms");
         for (i, d) in s.distractors.iter().enumerate() {
             let key = format!("camera.synthetic.distractors[{i}]");
             v.finite(&format!("{key}.x"), d.x);

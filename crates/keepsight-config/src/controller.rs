@@ -206,11 +206,17 @@ impl ControllerConfig {
                 )
             },
         );
-        v.positive("controller.pose_timeout_ms", self.pose_timeout_ms);
-        v.check(
-            self.invalid_poses_before_search >= 1,
+        v.positive_at_most(
+            "controller.pose_timeout_ms",
+            self.pose_timeout_ms,
+            60_000.0,
+            "ms",
+        );
+        v.count_in(
             "controller.invalid_poses_before_search",
-            || "must be >= 1".into(),
+            self.invalid_poses_before_search.into(),
+            1,
+            1_000_000,
         );
         v.positive("controller.search_omega_radps", self.search_omega_radps);
         v.check(
@@ -223,7 +229,12 @@ impl ControllerConfig {
                 )
             },
         );
-        v.positive("controller.search_max_turns", self.search_max_turns);
+        v.positive_at_most(
+            "controller.search_max_turns",
+            self.search_max_turns,
+            1_000.0,
+            "turns",
+        );
     }
 }
 

@@ -83,13 +83,23 @@ impl Default for EstimatorConfig {
     }
 }
 
+/// Largest blob area: a whole 8192 x 8192 image, pixels.
+const MAX_AREA_PX: u64 = 8192 * 8192;
+
 impl EstimatorConfig {
     pub(crate) fn validate(&self, v: &mut Validator) {
         v.in_range("estimator.threshold_dn", self.threshold_dn, 1.0, 254.0);
-        v.check(
-            self.min_blob_area_px >= 1,
+        v.count_in(
             "estimator.min_blob_area_px",
-            || "must be >= 1".into(),
+            self.min_blob_area_px.into(),
+            1,
+            MAX_AREA_PX,
+        );
+        v.count_in(
+            "estimator.max_blob_area_px",
+            self.max_blob_area_px.into(),
+            1,
+            MAX_AREA_PX,
         );
         v.check(
             self.max_blob_area_px > self.min_blob_area_px,
@@ -101,12 +111,18 @@ impl EstimatorConfig {
                 )
             },
         );
-        v.check(
-            self.roi_half_size_px >= 4,
+        v.count_in(
             "estimator.roi_half_size_px",
-            || "must be >= 4".into(),
+            self.roi_half_size_px.into(),
+            4,
+            4_096,
         );
-        v.non_negative("estimator.border_margin_px", self.border_margin_px);
+        v.non_negative_at_most(
+            "estimator.border_margin_px",
+            self.border_margin_px,
+            1_000.0,
+            "px",
+        );
         v.check(
             self.max_led_pair_flux_ratio.is_finite() && self.max_led_pair_flux_ratio >= 1.0,
             "estimator.max_led_pair_flux_ratio",

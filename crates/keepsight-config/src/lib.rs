@@ -5,6 +5,7 @@
 
 mod camera;
 mod controller;
+mod duration;
 mod estimator;
 mod landmark;
 mod load;
@@ -18,12 +19,16 @@ pub use camera::{
     FilePlayback, SyntheticCameraConfig,
 };
 pub use controller::{ControlLaw, ControllerConfig, EstimatorKind};
+pub use duration::{duration_from_ms, duration_from_s};
 pub use estimator::{EstimatorConfig, PoseFilter, PoseMethod};
 pub use landmark::LandmarkConfig;
-pub use load::{ConfigError, apply_override, load, parse};
+pub use load::{ConfigError, apply_override, load, load_then, parse, parse_then};
 pub use plant::{Integrator, PlantConfig};
 pub use scenario::{PoseConfig, ScenarioConfig, Timing};
-pub use supervisor::{RestartConfig, RestartPolicy, RestartTable, SupervisorConfig};
+pub use supervisor::{
+    MAX_RESTART_WINDOW_S, MAX_RESTARTS, MAX_SUPERVISOR_TIMEOUT_MS, RestartConfig, RestartPolicy,
+    RestartTable, SupervisorConfig,
+};
 pub use validate::Validator;
 
 use keepsight_geometry::{Landmark, Polar};
@@ -111,6 +116,31 @@ impl Config {
                 )
             },
         );
+        // At the goal the camera must see the landmark whole: the estimator measures the
+        // final pose against the goal image, and the final rotation (to psi*) must not turn
+        // the LEDs out of the image.
+        let goal = &self.scenario.goal;
+        let toward_landmark_deg = (-goal.y).atan2(-goal.x).to_degrees();
+        let off_axis_deg =
+            keepsight_geometry::wrap_angle((toward_landmark_deg - goal.psi_deg).to_radians())
+                .to_degrees();
+        let room_deg = half_h - half_size_deg;
+        v.check(
+            off_axis_deg.abs() < room_deg,
+            "scenario.goal.psi_deg",
+            || {
+                format!(
+                    "at the goal heading {} deg the landmark is {:.1} deg off the optical axis, but \
+                     only {room_deg:.1} deg keep it whole in the image (half FOV {half_h:.1} deg - \
+                     landmark half size {half_size_deg:.1} deg): the final rotation would turn the \
+                     camera away from it; use psi_deg within ({:.1}, {:.1})",
+                    goal.psi_deg,
+                    off_axis_deg.abs(),
+                    toward_landmark_deg - room_deg,
+                    toward_landmark_deg + room_deg,
+                )
+            },
+        );
         let phi_edge = half_h - self.controller.edge_margin_deg - half_size_deg;
         v.check(phi_edge > 2.0, "controller.edge_margin_deg", || {
             format!(
@@ -145,6 +175,16 @@ impl Config {
             self.camera.backend != CameraBackend::Synthetic || sim,
             "camera.backend",
             || "\"synthetic\" renders from the simulated plant's pose; use \"device\" or \"file\" with a motor driver".into(),
+        );
+        v.check(
+            !(self.camera.backend == CameraBackend::File
+                && self.scenario.timing == Timing::Lockstep),
+            "camera.backend",
+            || {
+                "\"file\" replays a recording at its own pace and cannot follow the lockstep \
+                 plant; set scenario.timing = \"realtime\" to replay it"
+                    .into()
+            },
         );
         v.finish()
     }

@@ -79,7 +79,7 @@ impl PlantConfig {
             "plant.angular_accel_max_radps2",
             self.angular_accel_max_radps2,
         );
-        v.positive("plant.watchdog_ms", self.watchdog_ms);
+        v.positive_at_most("plant.watchdog_ms", self.watchdog_ms, 60_000.0, "ms");
         v.in_range(
             "plant.actuation_noise_fraction",
             self.actuation_noise_fraction,

@@ -87,7 +87,7 @@ impl ScenarioConfig {
     pub(crate) fn validate(&self, v: &mut Validator) {
         self.start.validate("scenario.start", v);
         self.goal.validate("scenario.goal", v);
-        v.positive("scenario.time_limit_s", self.time_limit_s);
+        v.positive_at_most("scenario.time_limit_s", self.time_limit_s, 86_400.0, "s");
         let r_goal = self.goal.x.hypot(self.goal.y);
         v.check(r_goal > 0.05, "scenario.goal", || {
             format!(

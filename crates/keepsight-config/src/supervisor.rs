@@ -3,6 +3,14 @@
 use crate::validate::Validator;
 use serde::{Deserialize, Serialize};
 
+/// Upper bound of `ready_timeout_ms`, `topic_deadline_ms` and `restart.*.backoff_ms`: ten
+/// minutes.
+pub const MAX_SUPERVISOR_TIMEOUT_MS: f64 = 600_000.0;
+/// Upper bound of `restart.*.window_s`: one day.
+pub const MAX_RESTART_WINDOW_S: f64 = 86_400.0;
+/// Upper bound of `restart.*.max_restarts`.
+pub const MAX_RESTARTS: u64 = 1_000;
+
 /// When the supervisor restarts a service that exited.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -108,8 +116,18 @@ impl Default for SupervisorConfig {
 
 impl SupervisorConfig {
     pub(crate) fn validate(&self, v: &mut Validator) {
-        v.positive("supervisor.ready_timeout_ms", self.ready_timeout_ms);
-        v.positive("supervisor.topic_deadline_ms", self.topic_deadline_ms);
+        v.positive_at_most(
+            "supervisor.ready_timeout_ms",
+            self.ready_timeout_ms,
+            MAX_SUPERVISOR_TIMEOUT_MS,
+            "ms",
+        );
+        v.positive_at_most(
+            "supervisor.topic_deadline_ms",
+            self.topic_deadline_ms,
+            MAX_SUPERVISOR_TIMEOUT_MS,
+            "ms",
+        );
         v.check(
             self.realtime_priority <= 99,
             "supervisor.realtime_priority",
@@ -131,10 +149,23 @@ impl SupervisorConfig {
             ("controller", &self.restart.controller),
             ("plant", &self.restart.plant),
         ] {
-            v.positive(&format!("supervisor.restart.{name}.window_s"), r.window_s);
-            v.non_negative(
+            v.count_in(
+                &format!("supervisor.restart.{name}.max_restarts"),
+                r.max_restarts.into(),
+                0,
+                MAX_RESTARTS,
+            );
+            v.positive_at_most(
+                &format!("supervisor.restart.{name}.window_s"),
+                r.window_s,
+                MAX_RESTART_WINDOW_S,
+                "s",
+            );
+            v.non_negative_at_most(
                 &format!("supervisor.restart.{name}.backoff_ms"),
                 r.backoff_ms,
+                MAX_SUPERVISOR_TIMEOUT_MS,
+                "ms",
             );
         }
     }

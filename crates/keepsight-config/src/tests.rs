@@ -131,3 +131,130 @@ fn realtime_priority_above_99_is_rejected() {
     let e = err("[supervisor]\nrealtime_priority = 120\n", &[]);
     assert_eq!(e.key, "supervisor.realtime_priority");
 }
+
+/// Every time and count key with a value the machine cannot hold or that makes no sense:
+/// rejected at load, naming the key and the allowed range.
+#[test]
+fn time_and_count_keys_have_ranges() {
+    let keys = [
+        "supervisor.ready_timeout_ms",
+        "supervisor.topic_deadline_ms",
+        "supervisor.restart.camera.backoff_ms",
+        "supervisor.restart.pose-estimator.backoff_ms",
+        "supervisor.restart.controller.backoff_ms",
+        "supervisor.restart.plant.backoff_ms",
+        "supervisor.restart.controller.window_s",
+        "controller.pose_timeout_ms",
+        "controller.search_max_turns",
+        "scenario.time_limit_s",
+        "plant.watchdog_ms",
+        "plant.step_ms",
+        "camera.fps",
+        "camera.synthetic.exposure_ms",
+        "estimator.border_margin_px",
+    ];
+    for key in keys {
+        for value in ["1e300", "-1.0", "nan", "inf", "-inf"] {
+            let e = err("", &[&format!("{key}={value}")]);
+            assert_eq!(e.key, key, "{key}={value}: {e}");
+            assert_eq!(e.file, "--set", "{key}={value}: {e}");
+            assert!(e.reason.contains("within"), "{key}={value}: {e}");
+        }
+    }
+    let counts = [
+        ("supervisor.restart.camera.max_restarts", "100000"),
+        ("controller.invalid_poses_before_search", "0"),
+        ("estimator.min_blob_area_px", "0"),
+        ("estimator.max_blob_area_px", "4000000000"),
+        ("estimator.roi_half_size_px", "100000"),
+    ];
+    for (key, value) in counts {
+        let e = err("", &[&format!("{key}={value}")]);
+        assert_eq!(e.key, key, "{key}={value}: {e}");
+        assert!(e.reason.contains("within"), "{key}={value}: {e}");
+    }
+}
+
+#[test]
+fn set_values_are_blamed_on_set_and_file_values_on_the_file() {
+    let e = err("", &["supervisor.ready_timeout_ms=1e300"]);
+    assert_eq!(e.file, "--set");
+    let e = err("[supervisor]\nready_timeout_ms = 1e300\n", &[]);
+    assert_eq!(e.file, "test.toml");
+    // A whole table set on the command line is blamed for the key inside it.
+    let e = err("", &["scenario.goal={x=-1.2,y=0,psi_deg=180}"]);
+    assert_eq!(
+        (e.file.as_str(), e.key.as_str()),
+        ("--set", "scenario.goal.psi_deg")
+    );
+    let e = err("[scenario]\ntime_limit_s = -1\n", &["scenario.seed=3"]);
+    assert_eq!(
+        (e.file.as_str(), e.key.as_str()),
+        ("test.toml", "scenario.time_limit_s")
+    );
+}
+
+#[test]
+fn wrong_type_for_a_word_lists_the_allowed_words() {
+    let e = err("", &["scenario.timing=1"]);
+    assert_eq!(
+        (e.file.as_str(), e.key.as_str()),
+        ("--set", "scenario.timing")
+    );
+    assert!(e.reason.contains("\"realtime\""), "{e}");
+    assert!(e.reason.contains("\"lockstep\""), "{e}");
+    let e = err("[controller]\nlaw = 3\n", &[]);
+    assert_eq!(e.file, "test.toml");
+    assert!(e.reason.contains("\"five-mode\""), "{e}");
+    // Not a word key: no list.
+    let e = err("", &["scenario.seed=\"x\""]);
+    assert!(!e.reason.contains("allowed values"), "{e}");
+}
+
+#[test]
+fn set_with_anything_after_the_value_is_rejected() {
+    for junk in [
+        "scenario.seed=1\nscenario.time_limit_s=5",
+        "scenario.seed=1\n[camera]\nfps=5",
+        "scenario.seed=1\nv=2",
+    ] {
+        let e = err("", &[junk]);
+        assert_eq!(e.file, "--set", "{junk:?}: {e}");
+        assert_eq!(e.key, "scenario.seed", "{junk:?}: {e}");
+        assert!(!e.to_string().contains('\n'), "one line: {e}");
+    }
+    // A comment after the value is still one value.
+    parse("t.toml", "", &["scenario.seed=1 # one".into()]).unwrap();
+}
+
+#[test]
+fn goal_heading_must_keep_the_landmark_in_view() {
+    let e = err("", &["scenario.goal={x=-1.2,y=0,psi_deg=180}"]);
+    assert_eq!(e.key, "scenario.goal.psi_deg");
+    assert!(e.reason.contains("turn the camera away"), "{e}");
+    let goal = "[scenario]\ngoal = { x = -1.2, y = 0.0, psi_deg = 0.0 }\n";
+    let e = err(goal, &["scenario.goal.psi_deg=40"]);
+    assert_eq!(
+        (e.file.as_str(), e.key.as_str()),
+        ("--set", "scenario.goal.psi_deg")
+    );
+    // The configs' goals (psi 0 and 20 deg at r* = 1.2 m) stay valid.
+    parse("t.toml", goal, &["scenario.goal.psi_deg=20".into()]).unwrap();
+    parse("t.toml", goal, &["scenario.goal.psi_deg=-20".into()]).unwrap();
+}
+
+#[test]
+fn file_camera_is_rejected_in_lockstep() {
+    let e = err("", &["camera.backend=\"file\""]);
+    assert_eq!(e.key, "camera.backend");
+    assert!(e.reason.contains("realtime"), "{e}");
+    parse(
+        "t.toml",
+        "",
+        &[
+            "camera.backend=\"file\"".into(),
+            "scenario.timing=\"realtime\"".into(),
+        ],
+    )
+    .unwrap();
+}

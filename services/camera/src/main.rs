@@ -158,7 +158,7 @@ fn file(ctx: &ServiceContext, frames: &FramePublisher) -> Result<(), Failure> {
     let cfg = &ctx.config.camera;
     let mut source = FileSource::open(cfg).map_err(Failure::bad_input)?;
     let poses: Subscriber<PoseEstimate> = ctx.participant.subscriber(topics::VISION_POSE)?;
-    let period = Duration::from_secs_f64(1.0 / source.fps().max(0.1));
+    let period = keepsight_config::duration_from_s(1.0 / source.fps().max(0.1));
     tracing::info!(fps = source.fps(), frames = ?source.frame_count(), "file opened");
     ctx.mark_ready();
     let (w, h) = (cfg.width_px, cfg.height_px);

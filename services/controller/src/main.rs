@@ -102,7 +102,7 @@ impl Loop {
 fn run(ctx: &ServiceContext) -> Result<(), Failure> {
     let cfg = &ctx.config;
     let realtime = cfg.scenario.timing == Timing::Realtime;
-    let pose_timeout = Duration::from_secs_f64(cfg.controller.pose_timeout_ms * 1e-3);
+    let pose_timeout = keepsight_config::duration_from_ms(cfg.controller.pose_timeout_ms);
     // Realtime: a pose older than the timeout means a stale camera, so hold. Lockstep has no
     // wall-clock staleness (a slow machine is not a stale camera, and holding on the wall
     // clock would make runs differ); if the pipeline dies the plant advances without

@@ -207,7 +207,7 @@ pub fn run(
         .stdout(Stdio::from(log))
         .stderr(Stdio::from(log2));
     let stop = AtomicBool::new(false);
-    let window = Duration::from_secs_f64((req.duration_s - 0.6).max(0.3));
+    let window = keepsight_config::duration_from_s((req.duration_s - 0.6).max(0.3));
     let started = Instant::now();
     let (status, counted) = std::thread::scope(|scope| {
         let observer = scope.spawn(|| observer::observe(&req.ipc_base, window, &stop));
@@ -264,7 +264,7 @@ fn wait_child(
     let mut child = cmd
         .spawn()
         .map_err(|e| format!("start keepsight run: {e}"))?;
-    let limit = Duration::from_secs_f64(req.duration_s + 60.0);
+    let limit = keepsight_config::duration_from_s(req.duration_s + 60.0);
     let mut last_note = Instant::now();
     loop {
         match child.try_wait() {

@@ -56,7 +56,7 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode, CliError> {
         config: args.config.clone(),
         exe,
         command,
-        wait_quiet: std::time::Duration::from_secs_f64(args.wait_quiet.max(0.0)),
+        wait_quiet: keepsight_config::duration_from_s(args.wait_quiet),
     };
     let progress = |line: &str| {
         let mut err = std::io::stderr().lock();

@@ -237,7 +237,7 @@ fn supervise(
         })
         .collect();
 
-    let ready_timeout = Duration::from_secs_f64(config.supervisor.ready_timeout_ms * 1e-3);
+    let ready_timeout = keepsight_config::duration_from_ms(config.supervisor.ready_timeout_ms);
     for s in services.iter_mut() {
         if let Err(e) = start_service(ns, &request.config_path, s, ready_timeout, true) {
             stop_all(&mut services);
@@ -258,7 +258,7 @@ fn supervise(
         })
         .collect();
     let mut progress = Progress::new(config.supervisor.progress);
-    let deadline = Duration::from_secs_f64(config.supervisor.topic_deadline_ms * 1e-3);
+    let deadline = keepsight_config::duration_from_ms(config.supervisor.topic_deadline_ms);
     let mut stop: Option<StopReason> = None;
     // Deadline misses in a row per input (reset when it delivers), for warnings and stalls.
     let mut silent_periods = [0u32; 4];
@@ -475,13 +475,24 @@ fn start_service(
 fn last_log_line(path: &std::path::Path) -> String {
     std::fs::read_to_string(path)
         .ok()
-        .and_then(|t| {
-            t.lines()
-                .rev()
-                .find(|l| !l.trim().is_empty())
-                .map(str::to_owned)
-        })
+        .and_then(|t| cause_line(&t))
         .unwrap_or_else(|| "no output".into())
+}
+
+/// The line of a service's log that says why it stopped: the last non-empty line, skipping
+/// Rust's "run with RUST_BACKTRACE" hint; a panic message is prefixed with "panicked: ".
+fn cause_line(log: &str) -> Option<String> {
+    let lines: Vec<&str> = log
+        .lines()
+        .filter(|l| !l.trim().is_empty() && !l.starts_with("note: run with `RUST_BACKTRACE"))
+        .collect();
+    let last = lines.last()?;
+    let after_panic = lines.len() >= 2 && lines[lines.len() - 2].contains("' panicked at ");
+    Some(if after_panic {
+        format!("panicked: {last}")
+    } else {
+        (*last).to_owned()
+    })
 }
 
 /// Kills services whose fault time has come (checked on every plant state, so the kill
@@ -669,5 +680,24 @@ impl Progress {
         if self.enabled && self.tty && self.last.is_some() {
             eprintln!();
         }
+    }
+}
+
+#[cfg(test)]
+mod cause_line_tests {
+    #[test]
+    fn a_panic_is_quoted_not_the_backtrace_hint() {
+        let log = "INFO starting\nthread 'main' panicked at src/main.rs:2:5:\n\
+                   cannot convert float seconds to Duration: value is too big\n\
+                   note: run with `RUST_BACKTRACE=1` environment variable to display a backtrace\n";
+        assert_eq!(
+            super::cause_line(log).unwrap(),
+            "panicked: cannot convert float seconds to Duration: value is too big"
+        );
+        assert_eq!(
+            super::cause_line("a\nb: bad key\n\n").unwrap(),
+            "b: bad key"
+        );
+        assert_eq!(super::cause_line("\n"), None);
     }
 }

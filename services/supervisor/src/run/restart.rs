@@ -61,7 +61,10 @@ impl RestartTracker {
         let backoff_ms = self.config.backoff_ms * 2f64.powi(self.recent_s.len() as i32);
         self.recent_s.push(now_s);
         self.total += 1;
-        Decision::Restart(Duration::from_secs_f64(backoff_ms.max(0.0) * 1e-3))
+        // Doubling is capped so that `now + backoff` cannot overflow.
+        Decision::Restart(keepsight_config::duration_from_ms(
+            backoff_ms.min(keepsight_config::MAX_SUPERVISOR_TIMEOUT_MS),
+        ))
     }
 }
 

@@ -194,7 +194,7 @@ impl PeerSpec {
 
     /// How long the subscriber waits for a message before giving up.
     pub fn idle_timeout(&self) -> Duration {
-        Duration::from_secs_f64(self.idle_timeout_s.max(0.1))
+        keepsight_config::duration_from_s(self.idle_timeout_s.max(0.1))
     }
 }
 
