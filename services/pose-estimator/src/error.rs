@@ -29,6 +29,18 @@ pub enum EstimatorError {
         /// The parse error.
         reason: String,
     },
+    /// The goal features file parses but cannot be a goal image of the configured landmark.
+    #[error(
+        "estimator.goal_features_file = \"{}\": not a goal image of this landmark and camera ({reason}); \
+         re-run `keepsight teach CONFIG --force` with the robot at the goal",
+        path.display()
+    )]
+    GoalFeaturesInconsistent {
+        /// The file.
+        path: PathBuf,
+        /// Which geometric rule the features break.
+        reason: String,
+    },
     /// The goal features were taken with another camera size or landmark.
     #[error(
         "estimator.goal_features_file was taught with {features} but the config has {config}; re-run \

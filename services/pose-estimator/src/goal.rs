@@ -70,15 +70,105 @@ impl GoalFeatures {
     pub fn for_config(config: &Config) -> Result<Self, EstimatorError> {
         let intrinsics = config.camera.intrinsics();
         let features = match &config.estimator.goal_features_file {
-            Some(path) => Self::load(path)?,
+            Some(path) => {
+                let features = Self::load(path)?;
+                features.check_matches(&intrinsics, config.landmark.side_m)?;
+                features.check_consistent(&intrinsics).map_err(|reason| {
+                    EstimatorError::GoalFeaturesInconsistent {
+                        path: path.clone(),
+                        reason,
+                    }
+                })?;
+                features
+            }
             None => Self::from_camera_model(
                 &intrinsics,
                 &config.landmark(),
                 &config.scenario.goal.to_pose(),
             )?,
         };
-        features.check_matches(&intrinsics, config.landmark.side_m)?;
         Ok(features)
+    }
+
+    /// Checks that the features can be the goal image of the landmark seen head-on through
+    /// this camera (`keepsight teach` takes them so): finite numbers, d* > 0, four distinct
+    /// LEDs inside the image in the order TL, TR, BR, BL, forming a square (after
+    /// undistortion: equal sides and diagonals), whose size is the one the landmark has at
+    /// d* (f_y L / d*, the landmark re-projected from the stated distance). Returns which
+    /// rule is broken.
+    pub fn check_consistent(&self, intrinsics: &CameraIntrinsics) -> Result<(), String> {
+        /// Relative tolerance on side lengths and on the size at d* (teaching noise and lens
+        /// residuals are far below it; a wrong file is far above).
+        const TOLERANCE: f64 = 0.1;
+        let all = self.leds_px.iter().flatten().copied();
+        if !all
+            .chain([self.d_star_m, self.horizon_v_px, self.spread_px])
+            .all(f64::is_finite)
+        {
+            return Err("a value is not a finite number".into());
+        }
+        if self.d_star_m <= 0.0 {
+            return Err(format!("d_star_m must be > 0, got {}", self.d_star_m));
+        }
+        let (w, h) = (intrinsics.width_px as f64, intrinsics.height_px as f64);
+        if let Some((i, p)) = self
+            .leds_px
+            .iter()
+            .enumerate()
+            .find(|(_, p)| !(0.0..w).contains(&p[0]) || !(0.0..h).contains(&p[1]))
+        {
+            return Err(format!(
+                "LED {} at ({:.1}, {:.1}) px is outside the {}x{} image",
+                LED_NAMES[i], p[0], p[1], intrinsics.width_px, intrinsics.height_px
+            ));
+        }
+        let und = CvCamera::new(*intrinsics)
+            .and_then(|c| c.undistort_px(&self.leds_px))
+            .map_err(|e| format!("cannot undistort the LEDs: {e}"))?;
+        let p = [und[0], und[1], und[2], und[3]];
+        let dist = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).hypot(a[1] - b[1]);
+        for i in 0..LED_COUNT {
+            for j in i + 1..LED_COUNT {
+                if dist(p[i], p[j]) < 1.0 {
+                    return Err(format!(
+                        "LEDs {} and {} are at the same pixel",
+                        LED_NAMES[i], LED_NAMES[j]
+                    ));
+                }
+            }
+        }
+        let [tl, tr, br, bl] = p;
+        if !(tl[0] < tr[0] && bl[0] < br[0] && tl[1] < bl[1] && tr[1] < br[1]) {
+            return Err(
+                "the LEDs are not in the order TL, TR, BR, BL (left before right, top above bottom)"
+                    .into(),
+            );
+        }
+        let sides = [dist(tl, tr), dist(tr, br), dist(br, bl), dist(bl, tl)];
+        let mean_side = sides.iter().sum::<f64>() / 4.0;
+        let diagonals = [dist(tl, br), dist(tr, bl)];
+        let square = sides
+            .iter()
+            .all(|s| (s / mean_side - 1.0).abs() <= TOLERANCE)
+            && diagonals
+                .iter()
+                .all(|d| (d / (mean_side * std::f64::consts::SQRT_2) - 1.0).abs() <= TOLERANCE);
+        if !square {
+            return Err(format!(
+                "the LEDs do not form a square seen head-on: sides {:.1}, {:.1}, {:.1}, {:.1} px, \
+                 diagonals {:.1}, {:.1} px",
+                sides[0], sides[1], sides[2], sides[3], diagonals[0], diagonals[1]
+            ));
+        }
+        let expected_side_px = intrinsics.fy_px * self.landmark_side_m / self.d_star_m;
+        if (mean_side / expected_side_px - 1.0).abs() > TOLERANCE {
+            return Err(format!(
+                "a {} m landmark at d_star_m = {} m would span {expected_side_px:.1} px, the LEDs \
+                 span {mean_side:.1} px",
+                self.landmark_side_m, self.d_star_m
+            ));
+        }
+        Ok(())
     }
 
     /// Averages per-frame detections taken at the goal (the robot standing still, facing the
@@ -171,6 +261,9 @@ impl GoalFeatures {
     }
 }
 
+/// LED names in file order, for messages.
+const LED_NAMES: [&str; LED_COUNT] = ["TL", "TR", "BR", "BL"];
+
 fn horizon_of(und: &[[f64; 2]; LED_COUNT]) -> f64 {
     0.25 * (und[0][1] + und[1][1] + und[2][1] + und[3][1])
 }
@@ -250,5 +343,59 @@ impl GoalTeacher {
             });
         }
         GoalFeatures::from_detections(&self.detections, &self.camera.intrinsics, self.side_m)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ideal() -> (GoalFeatures, CameraIntrinsics) {
+        let config = Config::default();
+        let k = config.camera.intrinsics();
+        let f = GoalFeatures::from_camera_model(
+            &k,
+            &config.landmark(),
+            &config.scenario.goal.to_pose(),
+        )
+        .unwrap();
+        (f, k)
+    }
+
+    fn broken(change: impl FnOnce(&mut GoalFeatures)) -> String {
+        let (mut f, k) = ideal();
+        change(&mut f);
+        f.check_consistent(&k).expect_err("nonsense accepted")
+    }
+
+    #[test]
+    fn the_camera_models_goal_image_is_consistent() {
+        let (f, k) = ideal();
+        f.check_consistent(&k).unwrap();
+    }
+
+    #[test]
+    fn nonsense_goal_features_are_rejected_with_the_rule() {
+        let e = broken(|f| f.leds_px[1] = f.leds_px[0]);
+        assert!(e.contains("same pixel"), "{e}");
+        let e = broken(|f| f.leds_px.swap(0, 1));
+        assert!(e.contains("order"), "{e}");
+        let e = broken(|f| f.leds_px.swap(1, 3));
+        assert!(e.contains("order"), "{e}");
+        let e = broken(|f| f.d_star_m = -f.d_star_m);
+        assert!(e.contains("d_star_m must be > 0"), "{e}");
+        let e = broken(|f| f.d_star_m *= 2.0);
+        assert!(e.contains("would span"), "{e}");
+        let e = broken(|f| {
+            f.leds_px[1][0] += 40.0;
+            f.leds_px[2][0] += 40.0;
+        });
+        assert!(e.contains("square"), "{e}");
+        let e = broken(|f| f.leds_px[2][1] += 30.0);
+        assert!(e.contains("square"), "{e}");
+        let e = broken(|f| f.leds_px[0] = [-5.0, 10.0]);
+        assert!(e.contains("outside"), "{e}");
+        let e = broken(|f| f.d_star_m = f64::NAN);
+        assert!(e.contains("finite"), "{e}");
     }
 }
