@@ -46,6 +46,22 @@ pub enum CameraError {
         /// What went wrong.
         reason: String,
     },
+    /// The recording ended before all the frames it announces: cut short or damaged.
+    #[error(
+        "camera.file.path = \"{}\": truncated or damaged: it ends after {frames_read} of the {frames_expected} \
+         frames {announced_by} announces; copy or record it again",
+        path.display()
+    )]
+    FileTruncated {
+        /// The configured file path.
+        path: PathBuf,
+        /// Frames decoded before the end.
+        frames_read: u64,
+        /// Frames the container (or the truth side-car) announces.
+        frames_expected: u64,
+        /// `its container` or `its truth side-car`.
+        announced_by: &'static str,
+    },
     /// The video file or image sequence could not be opened.
     #[error(
         "camera.file.path = \"{}\": {reason}; point camera.file.path at a video (e.g. an FFV1 .mkv written by \

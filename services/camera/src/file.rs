@@ -19,6 +19,8 @@ pub struct FileSource {
     capture: VideoCapture,
     /// `camera.file.path = "..."`, named in conversion errors (formatted once, not per frame).
     source_name: String,
+    /// The file (or pattern), named when it turns out truncated.
+    path: std::path::PathBuf,
     width_px: u32,
     height_px: u32,
     fps: f64,
@@ -86,6 +88,7 @@ impl FileSource {
         Ok(FileSource {
             capture,
             source_name: format!("camera.file.path = \"{}\"", path.display()),
+            path: path.to_owned(),
             width_px,
             height_px,
             fps,
@@ -106,6 +109,19 @@ impl FileSource {
         self.frame_count
     }
 
+    /// At the end of the decodable frames: the frame count announced and by what, if more
+    /// were announced than decoded. The truth side-car has one row per frame written; the
+    /// container's count is an estimate (duration x rate) that may be one frame high.
+    fn missing_frames(&self) -> Option<(u64, &'static str)> {
+        match (&self.truth, self.frame_count) {
+            (Some(rows), _) if (rows.len() as u64) > self.seq => {
+                Some((rows.len() as u64, "its truth side-car"))
+            }
+            (None, Some(count)) if count > self.seq + 1 => Some((count, "its container")),
+            _ => None,
+        }
+    }
+
     /// Whether a truth side-car was found.
     pub fn has_truth(&self) -> bool {
         self.truth.is_some()
@@ -113,14 +129,24 @@ impl FileSource {
 
     /// Decodes the next frame into `dst` as Gray8 (rows `stride_bytes` apart); `None` at the
     /// end. The header's capture time and truth come from the side-car when present, else
-    /// the time is seq / fps and there is no truth.
+    /// the time is seq / fps and there is no truth. An end before the frames the truth
+    /// side-car (or, less exactly, the container) announces is
+    /// [`CameraError::FileTruncated`], not the end.
     pub fn read_into(
         &mut self,
         dst: &mut [u8],
         stride_bytes: u32,
     ) -> Result<Option<FrameHeader>, CameraError> {
         if !self.capture.read(&mut self.decoded)? || self.decoded.empty() {
-            return Ok(None);
+            return match self.missing_frames() {
+                Some((frames_expected, announced_by)) => Err(CameraError::FileTruncated {
+                    path: self.path.clone(),
+                    frames_read: self.seq,
+                    frames_expected,
+                    announced_by,
+                }),
+                None => Ok(None),
+            };
         }
         convert_to_gray_into(
             &self.decoded,

@@ -70,3 +70,49 @@ fn missing_files_and_unknown_formats_are_named() {
     assert!(RecordingFormat::for_path(Path::new("run.mp4")).is_err());
     assert!(RecordingFormat::for_path(Path::new("img_%03d.jpg")).is_err());
 }
+
+/// A recording cut short (a copy interrupted, a full disk) is an error naming the file and
+/// how many frames are missing, not a normal end of file; with or without its truth side-car.
+#[test]
+fn a_truncated_recording_is_reported_as_truncated() {
+    let mut config = Config::default();
+    config.camera.width_px = 320;
+    config.camera.height_px = 240;
+    let poses: Vec<Pose2> = (0..60)
+        .map(|k| Pose2 {
+            x_m: -2.0 + 0.01 * k as f64,
+            y_m: 0.3,
+            psi_rad: -0.1,
+        })
+        .collect();
+    let requests = requests_for_trajectory(&poses, config.camera.fps);
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("cut.mkv");
+    record_synthetic(&config, &requests, &path).unwrap();
+    let full = std::fs::read(&path).unwrap();
+    std::fs::write(&path, &full[..full.len() / 2]).unwrap();
+    for keep_truth in [true, false] {
+        if !keep_truth {
+            std::fs::remove_file(crate::truth::truth_path(&path)).unwrap();
+        }
+        let mut source = FileSource::open_path(&path, 320, 240, config.camera.fps).unwrap();
+        let mut buf = vec![0u8; 320 * 240];
+        let mut read = 0u64;
+        let err = loop {
+            match source.read_into(&mut buf, 320) {
+                Ok(Some(_)) => read += 1,
+                Ok(None) => {
+                    panic!("truth {keep_truth}: a cut file ended normally after {read} frames")
+                }
+                Err(e) => break e,
+            }
+        };
+        let text = err.to_string();
+        assert!(read < 60, "{text}");
+        assert!(
+            text.contains("truncated") && text.contains("cut.mkv"),
+            "{text}"
+        );
+        assert!(text.contains(&format!("after {read} of the")), "{text}");
+    }
+}
