@@ -57,7 +57,7 @@ const CASES: &[Case] = &[
         name: "cpu latency limit out of range",
         file: Source::Paper,
         args: &["--set", "supervisor.cpu_latency_limit_us=5000000"],
-        expect: &["paper.toml", "supervisor.cpu_latency_limit_us", "at most"],
+        expect: &["--set", "supervisor.cpu_latency_limit_us", "at most"],
     },
     Case {
         name: "missing file",
@@ -156,6 +156,8 @@ const CASES: &[Case] = &[
         name: "missing recording",
         file: Source::Paper,
         args: &[
+            "--set",
+            "scenario.timing=\"realtime\"",
             "--set",
             "camera.backend=\"file\"",
             "--set",

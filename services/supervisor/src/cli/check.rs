@@ -1,8 +1,9 @@
 //! `keepsight check CONFIG [--set KEY=VALUE]...`: validate and print the resolved config
-//! with the values derived from it.
+//! with the values derived from it and the absolute path of every program a run starts.
 
 use super::CliError;
 use clap::Args;
+use keepsight::run::services::{ServiceKind, locate_binary};
 use keepsight_config::Config;
 use keepsight_controller::Params;
 use std::path::PathBuf;
@@ -21,11 +22,33 @@ pub struct CheckArgs {
 /// Validates and prints.
 pub fn run(args: &CheckArgs) -> Result<ExitCode, CliError> {
     let config = keepsight_config::load(&args.config, &args.set)?;
+    super::check_goal_features(&args.config, &config, true)?;
     println!("# {}: valid", args.config.display());
     print!("{}", config.to_toml());
     println!();
     print!("{}", derived_values(&config));
+    println!();
+    print!("{}", programs(&config));
     Ok(ExitCode::SUCCESS)
+}
+
+/// The program each service runs as, resolved the way `run` resolves it (beside
+/// `keepsight`, else on `PATH`), as absolute paths in TOML comments; `plant.service` can name
+/// any program, so this shows what a run would really execute.
+fn programs(config: &Config) -> String {
+    let mut out = String::from("# programs a run starts:\n");
+    for kind in ServiceKind::ALL {
+        let binary = kind.binary(config);
+        let resolved = match locate_binary(&binary) {
+            Some(path) => std::fs::canonicalize(&path)
+                .unwrap_or(path)
+                .display()
+                .to_string(),
+            None => format!("NOT FOUND ({binary} is neither beside keepsight nor on PATH)"),
+        };
+        out.push_str(&format!("# {} = {resolved}\n", kind.name()));
+    }
+    out
 }
 
 /// The values the controller derives from `config`, as TOML comments.

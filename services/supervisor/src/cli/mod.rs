@@ -8,7 +8,7 @@ mod sweep;
 mod teach;
 
 use clap::{Parser, Subcommand};
-use keepsight_config::ConfigError;
+use keepsight_config::{Config, ConfigError};
 use std::process::ExitCode;
 
 /// keepsight: drive a unicycle robot to a goal pose with one camera, keeping a landmark
@@ -61,6 +61,24 @@ impl From<anyhow::Error> for CliError {
     fn from(e: anyhow::Error) -> Self {
         CliError::Failed(e)
     }
+}
+
+/// Rejects a goal-features file (`estimator.goal_features_file`) that cannot be read or is
+/// not a goal image of the configured landmark and camera, before anything is started. With
+/// `missing_ok` (`check`, before `teach` has created it) a file that does not exist passes.
+fn check_goal_features(
+    config_path: &std::path::Path,
+    config: &Config,
+    missing_ok: bool,
+) -> Result<(), CliError> {
+    match &config.estimator.goal_features_file {
+        None => return Ok(()),
+        Some(path) if missing_ok && !path.exists() => return Ok(()),
+        Some(_) => {}
+    }
+    keepsight_pose_estimator::GoalFeatures::for_config(config)
+        .map(|_| ())
+        .map_err(|e| CliError::BadInput(format!("{}: {e}", config_path.display())))
 }
 
 /// Runs the chosen subcommand.

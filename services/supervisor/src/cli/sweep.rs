@@ -38,7 +38,11 @@ pub struct SweepArgs {
 
 /// Runs the sweep and writes its files.
 pub fn run(args: &SweepArgs) -> Result<ExitCode, CliError> {
-    let config = keepsight_config::load(&args.config, &args.set)?;
+    // The config's own scenario.start is not used (each start replaces it and is checked on
+    // its own), so it must not fail the sweep: validate with the goal standing in for it.
+    let config = keepsight_config::load_then(&args.config, &args.set, |c| {
+        c.scenario.start = c.scenario.goal;
+    })?;
     let (starts, origin): (Vec<Start>, String) = match (&args.starts, args.grid) {
         (Some(path), _) => (read_starts_csv(path)?, path.display().to_string()),
         (None, Some(n)) => (grid_starts(&config, n as usize), format!("--grid {n}")),

@@ -1,6 +1,7 @@
-//! `keepsight teach CONFIG [--frames N] [--out FILE]`: with the robot standing at the goal
+//! `keepsight teach CONFIG [--frames N] [--out FILE] [--force]`: with the robot standing at the goal
 //! facing the landmark, averages the LED features of N frames and saves them with d* to the
-//! file `estimator.goal_features_file` names (or `--out`). With the synthetic camera the
+//! file `estimator.goal_features_file` names (or `--out`); an existing file is replaced only
+//! with `--force`. With the synthetic camera the
 //! frames are rendered at the goal pose, so the command can be tried without hardware.
 
 use super::CliError;
@@ -30,6 +31,9 @@ pub struct TeachArgs {
     /// Where to save the features (default: estimator.goal_features_file).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Overwrite the goal-features file if it exists.
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// Captures, averages and saves the goal features.
@@ -47,6 +51,12 @@ pub fn run(args: &TeachArgs) -> Result<ExitCode, CliError> {
                 "not set; set it or pass --out FILE",
             )
         })?;
+    if out.exists() && !args.force {
+        return Err(CliError::BadInput(format!(
+            "{}: exists; pass --force to overwrite it (it holds the goal image taught before)",
+            out.display()
+        )));
+    }
     if args.frames == 0 {
         return Err(CliError::BadInput("--frames: must be at least 1".into()));
     }
