@@ -100,6 +100,8 @@ impl GoalFeatures {
         /// Relative tolerance on side lengths and on the size at d* (teaching noise and lens
         /// residuals are far below it; a wrong file is far above).
         const TOLERANCE: f64 = 0.1;
+        /// Relative tolerance on the square's sides, aspect and diagonals.
+        const SQUARE_TOLERANCE: f64 = 0.05;
         let all = self.leds_px.iter().flatten().copied();
         if !all
             .chain([self.d_star_m, self.horizon_v_px, self.spread_px])
@@ -147,12 +149,15 @@ impl GoalFeatures {
         let sides = [dist(tl, tr), dist(tr, br), dist(br, bl), dist(bl, tl)];
         let mean_side = sides.iter().sum::<f64>() / 4.0;
         let diagonals = [dist(tl, br), dist(tr, bl)];
-        let square = sides
-            .iter()
-            .all(|s| (s / mean_side - 1.0).abs() <= TOLERANCE)
-            && diagonals
+        let width = 0.5 * (sides[0] + sides[2]);
+        let height = 0.5 * (sides[1] + sides[3]);
+        let square = (width / height - 1.0).abs() <= SQUARE_TOLERANCE
+            && sides
                 .iter()
-                .all(|d| (d / (mean_side * std::f64::consts::SQRT_2) - 1.0).abs() <= TOLERANCE);
+                .all(|s| (s / mean_side - 1.0).abs() <= SQUARE_TOLERANCE)
+            && diagonals.iter().all(|d| {
+                (d / (mean_side * std::f64::consts::SQRT_2) - 1.0).abs() <= SQUARE_TOLERANCE
+            });
         if !square {
             return Err(format!(
                 "the LEDs do not form a square seen head-on: sides {:.1}, {:.1}, {:.1}, {:.1} px, \
