@@ -365,7 +365,14 @@ fn check_prints_the_programs_a_run_starts() {
         );
     }
     assert!(programs[0].1.ends_with("/keepsight-controller"));
-    assert!(programs[3].1.ends_with("/sh"), "{stdout}");
+    // `plant.service = "sh"` is found on PATH and shown with symlinks resolved: the program
+    // that really runs.
+    let which = Command::new("bash")
+        .args(["-c", "command -v sh"])
+        .output()
+        .unwrap();
+    let sh = std::fs::canonicalize(String::from_utf8_lossy(&which.stdout).trim()).unwrap();
+    assert_eq!(Path::new(programs[3].1), sh, "{stdout}");
 }
 
 /// The `--set` values a README command line hands to the program, after bash's quote
