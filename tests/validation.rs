@@ -197,6 +197,9 @@ fn sweep_ignores_the_configs_own_start() {
     rejected(&out, &["starts.csv", "scenario.start", "behind"]);
 }
 
+/// Turns a valid goal-features JSON into a nonsense one.
+type Corruption = Box<dyn Fn(&mut serde_json::Value)>;
+
 /// Goal-feature files that parse but are nonsense are rejected by `check` and `run` with
 /// exit 2 naming the file; the file `teach` writes passes; `teach` does not overwrite it
 /// without `--force`.
@@ -260,7 +263,7 @@ fn nonsense_goal_features_are_rejected_and_teach_does_not_overwrite() {
 
     let json: serde_json::Value = serde_json::from_str(&original).unwrap();
     let led = |j: &serde_json::Value, i: usize| j["leds_px"][i].clone();
-    let variants: Vec<(&str, Box<dyn Fn(&mut serde_json::Value)>, &str)> = vec![
+    let variants: Vec<(&str, Corruption, &str)> = vec![
         (
             "identical LEDs",
             Box::new(move |j| j["leds_px"][1] = led(j, 0)),
