@@ -6,16 +6,20 @@
 //!   pairs (each with a notifier / listener on an event service of the same name) and
 //!   zero-copy [`FramePublisher`]/[`FrameSubscriber`] for `camera/frame`;
 //! - [`run_wait_loop`]: block on several inputs with per-input deadlines and a tick,
-//!   returning on SIGINT/SIGTERM;
+//!   returning on SIGINT/SIGTERM/SIGHUP and resuming after any other signal;
+//! - [`signals`]: which signals mean stop (and Ctrl-Z), latched per process;
+//! - [`heartbeat`]: the liveness beat every wait loop writes for the supervisor;
 //! - [`qos_for`]: the per-topic shared-memory sizing every process shares.
 
 mod clock;
 mod contract;
 mod error;
+pub mod heartbeat;
 mod namespace;
 mod ports;
 mod qos;
-mod wait;
+pub mod signals;
+pub mod wait;
 
 pub use clock::monotonic_ns;
 pub use contract::Contract;

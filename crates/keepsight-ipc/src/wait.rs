@@ -1,9 +1,11 @@
 //! The wait loop: blocks on several inputs' listeners (never spins), with an optional
 //! deadline per input (for watchdogs) and an optional interval tick; returns cleanly on
-//! SIGINT/SIGTERM.
+//! SIGINT/SIGTERM/SIGHUP and resumes after any other signal (SIGSTOP + SIGCONT, a debugger
+//! attaching): an interrupted wait is not a stop request.
 
 use crate::error::IpcError;
 use crate::ports::{Ipc, PUBLISHER_DEAD_EVENT, Wakeable};
+use crate::{heartbeat, signals};
 use iceoryx2::prelude::*;
 use iceoryx2::waitset::WaitSetRunResult;
 use std::ops::ControlFlow;
@@ -53,13 +55,19 @@ pub enum Wake {
 pub enum LoopExit {
     /// The callback returned `ControlFlow::Break`.
     Stopped,
-    /// SIGINT or SIGTERM arrived.
+    /// SIGINT, SIGTERM or SIGHUP arrived (see [`crate::signals`]).
     Terminated,
 }
 
+/// Longest single block of the wait: bounds how late a stop signal that lands just before
+/// the wait blocks is noticed, and keeps the heartbeat going while the inputs are idle.
+pub const MAX_BLOCK: Duration = Duration::from_millis(200);
+
 /// Blocks on `inputs` (and the optional `tick`) and calls `on_wake` for every wake-up until it
-/// breaks or a termination signal arrives. Listener notifications are consumed before
-/// `on_wake` runs, so the loop never busy-waits.
+/// breaks or a stop signal (SIGINT/SIGTERM/SIGHUP) arrives. Listener notifications are
+/// consumed before `on_wake` runs, so the loop never busy-waits. A wait interrupted by any
+/// other signal (EINTR after SIGSTOP/SIGCONT, ptrace) simply resumes. Every pass beats the
+/// process's [`heartbeat`], so the supervisor can tell a hung process from a busy one.
 pub fn run_wait_loop(
     inputs: &[WaitInput<'_>],
     tick: Option<Duration>,
@@ -86,9 +94,9 @@ pub fn run_wait_loop(
         ),
         None => None,
     };
-    let mut stopped = false;
-    let mut error = None;
-    let result = waitset.wait_and_process(|id| {
+    signals::install();
+    let error = std::cell::Cell::new(None);
+    let mut on_event = |id: WaitSetAttachmentId<Ipc>| {
         let mut flow = ControlFlow::Continue(());
         if let Some(g) = &tick_guard
             && id.has_event_from(g)
@@ -109,7 +117,7 @@ pub fn run_wait_loop(
                         data = true;
                     }
                 }) {
-                    error = Some(IpcError::port(inputs[i].source.topic_name(), "wait", e));
+                    error.set(Some(IpcError::port(inputs[i].source.topic_name(), "wait", e)));
                     flow = ControlFlow::Break(());
                     break;
                 }
@@ -124,24 +132,28 @@ pub fn run_wait_loop(
             }
         }
         if flow.is_break() {
-            stopped = true;
             CallbackProgression::Stop
         } else {
             CallbackProgression::Continue
         }
-    });
-    if let Some(e) = error {
-        return Err(e);
-    }
-    match result {
-        Ok(WaitSetRunResult::StopRequest) if stopped => Ok(LoopExit::Stopped),
-        Ok(WaitSetRunResult::StopRequest) | Ok(WaitSetRunResult::AllEventsHandled) => {
-            Ok(LoopExit::Stopped)
+    };
+    loop {
+        heartbeat::beat();
+        if signals::stop_requested() {
+            return Ok(LoopExit::Terminated);
         }
-        Ok(WaitSetRunResult::TerminationRequest) | Ok(WaitSetRunResult::Interrupt) => {
-            Ok(LoopExit::Terminated)
+        let result = waitset.wait_and_process_once_with_timeout(&mut on_event, MAX_BLOCK);
+        if let Some(e) = error.take() {
+            return Err(e);
         }
-        Err(e) => Err(IpcError::port("waitset", "wait", e)),
+        match result {
+            Ok(WaitSetRunResult::StopRequest) => return Ok(LoopExit::Stopped),
+            Ok(WaitSetRunResult::AllEventsHandled) => {}
+            // iceoryx2 reports any signal that interrupted the wait, and its own view of
+            // SIGINT/SIGTERM; only our latched stop signals end the loop (checked above).
+            Ok(WaitSetRunResult::TerminationRequest) | Ok(WaitSetRunResult::Interrupt) => {}
+            Err(e) => return Err(IpcError::port("waitset", "wait", e)),
+        }
     }
 }
 

@@ -111,6 +111,11 @@ pub fn ready_dir(ns: &RunNamespace) -> PathBuf {
     ns.root().join("ready")
 }
 
+/// Path of `service`'s heartbeat file in `ns` (see [`keepsight_ipc::heartbeat`]).
+pub fn heartbeat_file(ns: &RunNamespace, service: &str) -> PathBuf {
+    ns.root().join("heartbeat").join(service)
+}
+
 /// Path of `service`'s ready marker in `ns`.
 pub fn ready_file(ns: &RunNamespace, service: &str) -> PathBuf {
     ready_dir(ns).join(service)
@@ -123,6 +128,10 @@ impl ServiceContext {
         let dir = ready_dir(&self.ns);
         let file = ready_file(&self.ns, &self.name);
         let tmp = dir.join(format!(".{}.{}", self.name, std::process::id()));
+        // Beat before the marker appears, so the supervisor never reads a predecessor's beat.
+        if let Err(e) = keepsight_ipc::heartbeat::start(&heartbeat_file(&self.ns, &self.name)) {
+            tracing::warn!(service = %self.name, error = %e, "cannot write heartbeat");
+        }
         let ok = std::fs::create_dir_all(&dir)
             .and_then(|_| std::fs::write(&tmp, std::process::id().to_string()))
             .and_then(|_| std::fs::rename(&tmp, &file));
@@ -182,6 +191,8 @@ pub fn service_main(
         .about(about)
         .get_matches();
     let cli = ServiceCli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
+    // Before start-up work: a stop signal while starting must not kill the process outright.
+    keepsight_ipc::signals::install();
     let ctx = start(binary, node_name, &cli.service);
     match run(&ctx) {
         Ok(()) => ExitCode::SUCCESS,

@@ -127,8 +127,11 @@ fn synthetic(ctx: &ServiceContext, frames: &FramePublisher) -> Result<(), Failur
 }
 
 /// Whether SIGINT/SIGTERM arrived (checked between blocking reads).
-fn terminated(ctx: &ServiceContext) -> bool {
-    ctx.participant.node().wait(Duration::ZERO).is_err()
+/// Whether a stop signal (SIGINT/SIGTERM/SIGHUP) arrived; other signals (SIGCONT after a
+/// stop, a debugger attaching) do not end the camera.
+fn terminated(_ctx: &ServiceContext) -> bool {
+    keepsight_ipc::heartbeat::beat();
+    keepsight_ipc::signals::stop_requested()
 }
 
 /// A V4L2 camera: OpenCV decodes each frame straight into the loaned frame.
@@ -185,7 +188,9 @@ fn file(ctx: &ServiceContext, frames: &FramePublisher) -> Result<(), Failure> {
             FilePlayback::Native => {
                 next += period;
                 let wait = next.saturating_duration_since(Instant::now());
-                if ctx.participant.node().wait(wait).is_err() {
+                // A sleep interrupted by a signal resumes (std retries EINTR).
+                std::thread::sleep(wait);
+                if terminated(ctx) {
                     return Ok(());
                 }
             }

@@ -1,6 +1,7 @@
 //! `keepsight`: the user's entry point. Each subcommand lives in its own module under
 //! `cli/`; adding one is a new module plus a variant of [`cli::Command`].
 
+#[macro_use]
 mod cli;
 
 use clap::Parser;
@@ -11,12 +12,16 @@ fn main() -> ExitCode {
     match cli::dispatch(args) {
         Ok(code) => code,
         Err(cli::CliError::BadInput(line)) => {
-            eprintln!("{line}");
+            errln!("{line}");
             ExitCode::from(2)
         }
         Err(cli::CliError::Failed(e)) => {
-            eprintln!("keepsight: {e:#}");
+            errln!("keepsight: {e:#}");
             ExitCode::from(1)
+        }
+        Err(cli::CliError::Stopped(line, code)) => {
+            errln!("keepsight: {line}");
+            ExitCode::from(code)
         }
     }
 }

@@ -71,7 +71,7 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode, CliError> {
                     Some(false) => "NOT met",
                     None => "not measured",
                 };
-                println!(
+                outln!(
                     "target {}: {} ({} {} {}): {verdict}",
                     t.id,
                     t.measured.map_or("-".into(), |m| format!("{m:.3}")),
@@ -80,7 +80,7 @@ pub fn run(args: &BenchArgs) -> Result<ExitCode, CliError> {
                     t.unit
                 );
             }
-            println!(
+            outln!(
                 "bench: {} measurements in {:.0} s; wrote {}/bench.json, BENCH.md, latency.svg",
                 b.measurements.len(),
                 b.duration_s,
@@ -98,6 +98,6 @@ pub fn peer(args: &BenchPeerArgs) -> Result<ExitCode, CliError> {
     let report = bench::transport::peer::run_peer(&args.spec)
         .map_err(|e| CliError::Failed(anyhow::anyhow!(e)))?;
     let line = serde_json::to_string(&report).map_err(|e| CliError::Failed(e.into()))?;
-    println!("{line}");
+    outln!("{line}");
     Ok(ExitCode::SUCCESS)
 }

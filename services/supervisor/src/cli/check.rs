@@ -21,10 +21,10 @@ pub struct CheckArgs {
 /// Validates and prints.
 pub fn run(args: &CheckArgs) -> Result<ExitCode, CliError> {
     let config = keepsight_config::load(&args.config, &args.set)?;
-    println!("# {}: valid", args.config.display());
-    print!("{}", config.to_toml());
-    println!();
-    print!("{}", derived_values(&config));
+    outln!("# {}: valid", args.config.display());
+    out!("{}", config.to_toml());
+    outln!();
+    out!("{}", derived_values(&config));
     Ok(ExitCode::SUCCESS)
 }
 

@@ -1,5 +1,30 @@
 //! Command-line interface (clap derive). One module per subcommand.
 
+/// Like `println!`, but a closed stdout (`keepsight check ... | head -1`, `| true`) is not
+/// an error: the line is dropped quietly instead of panicking, and the command goes on.
+macro_rules! outln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout().lock(), $($arg)*);
+    }};
+}
+
+/// Like `print!`, with a closed stdout ignored (see `outln!`).
+macro_rules! out {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = write!(std::io::stdout().lock(), $($arg)*);
+    }};
+}
+
+/// Like `eprintln!`, with a closed stderr ignored (see `outln!`).
+macro_rules! errln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stderr().lock(), $($arg)*);
+    }};
+}
+
 mod bench;
 mod check;
 mod record;
@@ -49,6 +74,8 @@ pub enum CliError {
     BadInput(String),
     /// Anything else.
     Failed(anyhow::Error),
+    /// Stopped by a signal: the line to print and the exit code (128 + the signal).
+    Stopped(String, u8),
 }
 
 impl From<ConfigError> for CliError {

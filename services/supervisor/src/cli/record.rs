@@ -94,7 +94,7 @@ pub fn run(args: &RecordArgs) -> Result<ExitCode, CliError> {
     let requests = requests_for_trajectory(&poses, config.camera.fps);
     let info = record_synthetic(&config, &requests, &args.out)
         .with_context(|| format!("cannot record {}", args.out.display()))?;
-    println!(
+    outln!(
         "recorded {} frames to {} ({info:?})",
         requests.len(),
         args.out.display()

@@ -1,5 +1,6 @@
 //! `keepsight run CONFIG [--out DIR] [--set KEY=TOML_VALUE]... [--fault SERVICE@SECONDS]...`:
-//! the scenario through all five processes; exit 0 when the goal was reached.
+//! the scenario through all five processes; exit 0 when the goal was reached, 1 when not, 2
+//! on bad input, 128 + the signal when stopped by SIGHUP (129), SIGINT (130) or SIGTERM (143).
 
 use super::CliError;
 use clap::Args;
@@ -48,9 +49,12 @@ pub fn run(args: &RunArgs) -> Result<ExitCode, CliError> {
         RunError::BadInput(e) => CliError::BadInput(e.to_string()),
         RunError::Rejected(line) => CliError::BadInput(line),
         RunError::Failed(e) => CliError::Failed(anyhow::anyhow!(e)),
+        RunError::Interrupted(sig) => {
+            CliError::Stopped(e.to_string(), keepsight_ipc::signals::exit_code_for(sig))
+        }
     })?;
     let m = &summary.metrics;
-    println!(
+    outln!(
         "{}: {} after {:.2} s scenario time ({:.2} s wall, {} frames); final position error {:.4} m, heading error {:.3} deg, max |phi| {:.2} deg, {} FOV-violation frames; wrote {}",
         config.scenario.name,
         if m.converged {
@@ -67,6 +71,12 @@ pub fn run(args: &RunArgs) -> Result<ExitCode, CliError> {
         m.fov_violation_frames,
         args.out.display()
     );
+    // Stopped by SIGINT/SIGTERM/SIGHUP: the outputs are written; exit 128 + the signal.
+    if summary.stop_reason == keepsight::run::StopReason::Interrupted.name()
+        && let Some(sig) = keepsight_ipc::signals::stop_signal()
+    {
+        return Ok(ExitCode::from(keepsight_ipc::signals::exit_code_for(sig)));
+    }
     Ok(if m.converged {
         ExitCode::SUCCESS
     } else {

@@ -84,7 +84,7 @@ pub fn run(args: &SweepArgs) -> Result<ExitCode, CliError> {
         serde_json::to_string_pretty(&summary).expect("summary serializes") + "\n",
     )
     .with_context(|| format!("cannot write {}", json_path.display()))?;
-    println!(
+    outln!(
         "{} runs: {} converged ({:.1}%); worst final error {:.4} m / {:.3} deg; worst |phi| {:.2} deg; \
          FOV violations {} frames ({} plant steps); median path {:.2} m; wall {:.2} s",
         summary.runs,
@@ -98,7 +98,7 @@ pub fn run(args: &SweepArgs) -> Result<ExitCode, CliError> {
         summary.median_path_length_m,
         summary.wall_time_s
     );
-    println!(
+    outln!(
         "wrote {}, {}, {}",
         csv_path.display(),
         svg_path.display(),

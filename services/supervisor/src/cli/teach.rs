@@ -84,7 +84,7 @@ pub fn run(args: &TeachArgs) -> Result<ExitCode, CliError> {
             break;
         };
         if let Err(e) = teacher.add_frame(&pixels, &header) {
-            eprintln!("teach: frame {seq}: {}", e.reason);
+            errln!("teach: frame {seq}: {}", e.reason);
         }
     }
     let detected = teacher.frames_detected();
@@ -94,7 +94,7 @@ pub fn run(args: &TeachArgs) -> Result<ExitCode, CliError> {
     features
         .save(&out)
         .with_context(|| format!("cannot write {}", out.display()))?;
-    println!(
+    outln!(
         "saved {}: {detected} of {} frames averaged, d* = {:.4} m, LED spread {:.3} px RMS, LEDs (TL, TR, BR, BL) = {:?}",
         out.display(),
         args.frames,

@@ -4,6 +4,7 @@
 
 pub mod fault;
 pub mod figures;
+pub mod frames;
 pub mod latency;
 pub mod process;
 pub mod recorder;
@@ -15,7 +16,10 @@ use crate::metrics::{ConvergenceThresholds, evaluate};
 use crate::tuning::cpu_latency::CpuLatencyLimit;
 use fault::FaultSpec;
 use keepsight_config::{Config, ConfigError};
-use keepsight_ipc::{Participant, RunNamespace, Subscriber, WaitInput, Wake, run_wait_loop};
+use keepsight_ipc::{
+    Participant, RunNamespace, Subscriber, WaitInput, Wake, heartbeat, monotonic_ns, run_wait_loop,
+    signals,
+};
 use keepsight_msgs::{ControlStatus, PlantState, PoseEstimate, VelocityCommand, topics};
 use process::Launch;
 use recorder::Recorder;
@@ -55,6 +59,11 @@ pub enum RunError {
     /// The run failed (a service could not start, the pipeline stalled, I/O): exit code 1.
     #[error("{0}")]
     Failed(String),
+    /// A stop signal (SIGINT/SIGTERM/SIGHUP) arrived while the services were starting:
+    /// they were stopped and the shared memory removed; nothing was recorded, so nothing is
+    /// written. Exit code 128 + the signal.
+    #[error("stopped by {} during start-up; nothing was recorded", signals::signal_name(*.0))]
+    Interrupted(libc::c_int),
 }
 
 /// Why the run ended.
@@ -64,7 +73,7 @@ pub enum StopReason {
     GoalReached,
     /// `scenario.time_limit_s` elapsed.
     TimeLimit,
-    /// SIGINT / SIGTERM.
+    /// SIGINT / SIGTERM / SIGHUP.
     Interrupted,
     /// A service died and will not be restarted.
     ServiceLost,
@@ -100,6 +109,8 @@ struct Supervised {
     cpu_s: f64,
     /// Consecutive liveness checks that did not find the service's node alive.
     liveness_misses: u32,
+    /// When the supervisor last saw this service become ready (CLOCK_MONOTONIC ns).
+    ready_since_ns: u64,
 }
 
 /// A fault in flight.
@@ -131,6 +142,8 @@ impl ActiveFault {
 
 /// Runs the scenario; returns the summary written to `out_dir`.
 pub fn run(request: &RunRequest, config: &Config) -> Result<Summary, RunError> {
+    // First of all: from here on SIGINT/SIGTERM/SIGHUP stop the run cleanly.
+    signals::install();
     let wall_start = Instant::now();
     let out = &request.out_dir;
     let logs = out.join("logs");
@@ -234,14 +247,23 @@ fn supervise(
             tracker: RestartTracker::new(kind.restart(config)),
             cpu_s: 0.0,
             liveness_misses: 0,
+            ready_since_ns: 0,
         })
         .collect();
 
     let ready_timeout = Duration::from_secs_f64(config.supervisor.ready_timeout_ms * 1e-3);
-    for s in services.iter_mut() {
-        if let Err(e) = start_service(ns, &request.config_path, s, ready_timeout, true) {
+    for i in 0..services.len() {
+        let started = match signals::stop_signal() {
+            Some(sig) => Err(RunError::Interrupted(sig)),
+            None => start_service(ns, &request.config_path, &mut services[i], ready_timeout, true),
+        };
+        if let Err(e) = started {
             stop_all(&mut services);
-            return Err(e);
+            // A service that failed because start-up was interrupted is not the cause.
+            return Err(match signals::stop_signal() {
+                Some(sig) => RunError::Interrupted(sig),
+                None => e,
+            });
         }
     }
     tracing::info!(run_id = ns.run_id(), "all services ready");
@@ -264,6 +286,14 @@ fn supervise(
     let mut silent_periods = [0u32; 4];
     let mut last_liveness = Instant::now();
     let file_source = config.camera.backend == keepsight_config::CameraBackend::File;
+    // Hung services: no heartbeat for this long (see `check_heartbeats`).
+    let hang_timeout_ns = (config.supervisor.topic_deadline_ms.max(HANG_TIMEOUT_MIN_MS) * 1e6) as u64;
+    // Heartbeats are judged only over time the supervisor itself was running.
+    let mut watching_since_ns = monotonic_ns();
+    let mut last_tick = Instant::now();
+    let mut missed_frames = (config.scenario.timing == keepsight_config::Timing::Realtime
+        && !file_source)
+        .then(|| frames::FrameSchedule::new(config.camera.period_ns()));
     let inputs = [
         WaitInput::with_deadline(&states, deadline),
         WaitInput::with_deadline(&commands, deadline),
@@ -288,12 +318,26 @@ fn supervise(
                 let _ = commands.drain(|c| recorder.on_command(c));
             }
             Wake::Data(2) => {
-                let _ = poses.drain(|p| recorder.on_pose(p));
+                let _ = poses.drain(|p| {
+                    if let Some(m) = missed_frames.as_mut() {
+                        m.observe(p.frame_seq, p.capture_time_ns);
+                    }
+                    recorder.on_pose(p)
+                });
             }
             Wake::Data(_) => {
                 let _ = status.drain(|s| recorder.on_status(s));
             }
             Wake::Tick => {
+                if signals::take_suspend_request() {
+                    suspend_run(&services);
+                    watching_since_ns = monotonic_ns();
+                } else if last_tick.elapsed() >= SUPERVISOR_GAP {
+                    // The supervisor itself did not run for a while (stopped, starved):
+                    // give the services a fresh liveness window.
+                    watching_since_ns = monotonic_ns();
+                }
+                last_tick = Instant::now();
                 let t_s = recorder.scenario_time_s();
                 if let Some(reason) = watch_children(
                     ns,
@@ -313,6 +357,7 @@ fn supervise(
                     last_liveness = Instant::now();
                     check_node_liveness(ns, &mut services);
                 }
+                check_heartbeats(ns, &mut services, hang_timeout_ns, watching_since_ns);
                 progress.show(&recorder, wall_start);
             }
             Wake::Deadline(i) => {
@@ -341,7 +386,12 @@ fn supervise(
         }
     });
     let stop = match exit {
-        Ok(keepsight_ipc::LoopExit::Terminated) => StopReason::Interrupted,
+        Ok(keepsight_ipc::LoopExit::Terminated) => {
+            if let Some(sig) = signals::stop_signal() {
+                tracing::warn!(signal = signals::signal_name(sig), "stop requested");
+            }
+            StopReason::Interrupted
+        }
         Ok(_) => stop.unwrap_or(StopReason::Interrupted),
         Err(e) => {
             stop_all(&mut services);
@@ -353,7 +403,12 @@ fn supervise(
     // Pick up what arrived while stopping.
     let _ = states.drain(|s| recorder.on_state(s));
     let _ = commands.drain(|c| recorder.on_command(c));
-    let _ = poses.drain(|p| recorder.on_pose(p));
+    let _ = poses.drain(|p| {
+        if let Some(m) = missed_frames.as_mut() {
+            m.observe(p.frame_seq, p.capture_time_ns);
+        }
+        recorder.on_pose(p)
+    });
     let _ = status.drain(|s| recorder.on_status(s));
 
     if recorder.gaps != recorder::Gaps::default() {
@@ -415,6 +470,16 @@ fn supervise(
         &recorder,
     );
     summary.tuning = tuning;
+    summary.frames_missed = missed_frames.as_ref().map(frames::FrameSchedule::missed);
+    if let Some(m) = summary.frames_missed.filter(|m| m.total > 0) {
+        tracing::warn!(
+            missed = m.total,
+            late = m.late,
+            camera_restart = m.camera_restart,
+            due = m.due,
+            "frames due on the camera's schedule were not captured"
+        );
+    }
     report::write_run_dir(
         &request.out_dir,
         config,
@@ -466,6 +531,7 @@ fn start_service(
             });
         }
         s.ready = true;
+        s.ready_since_ns = monotonic_ns();
     }
     tracing::info!(service = s.kind.name(), pid = child.id(), "started");
     s.child = Some(child);
@@ -525,16 +591,17 @@ fn watch_children(
             && let Ok(Some(status)) = child.try_wait()
         {
             s.child = None;
-            let exit = match status.code() {
-                Some(0) => Exit::Success,
-                Some(2) => Exit::BadInput,
-                _ => Exit::Failure,
-            };
-            if s.kind == ServiceKind::Camera && exit == Exit::Success && file_source {
+            if s.kind == ServiceKind::Camera && status.code() == Some(0) && file_source {
                 tracing::info!("the camera reached the end of its file");
                 return Some(StopReason::SourceEnded);
             }
-            tracing::warn!(service = s.kind.name(), %status, "service exited");
+            // Only the supervisor ends a service while the run goes on, so any exit now, even
+            // with code 0 (e.g. someone else's SIGTERM), is a failure of that service.
+            let exit = match status.code() {
+                Some(2) => Exit::BadInput,
+                _ => Exit::Failure,
+            };
+            tracing::warn!(service = s.kind.name(), %status, "service exited while the run was going");
             // Free the dead process's ports (e.g. the single control/command publisher).
             ns.cleanup_dead_nodes();
             match s.tracker.on_exit(exit, now_s) {
@@ -559,6 +626,7 @@ fn watch_children(
             && keepsight_runtime::ready_file(ns, s.kind.name()).exists()
         {
             s.ready = true;
+            s.ready_since_ns = monotonic_ns();
             tracing::info!(service = s.kind.name(), "ready again");
         }
     }
@@ -590,6 +658,63 @@ fn check_node_liveness(ns: &RunNamespace, services: &mut [Supervised]) {
             s.liveness_misses = 0;
         }
     }
+}
+
+/// Shortest hang timeout, ms (a heartbeat is written at least every 200 ms).
+const HANG_TIMEOUT_MIN_MS: f64 = 500.0;
+/// A gap this long between two of the supervisor's own ticks means it was not running.
+const SUPERVISOR_GAP: Duration = Duration::from_secs(1);
+
+/// A ready service whose heartbeat (see [`keepsight_ipc::heartbeat`]) is older than
+/// `timeout_ns` is hung (stopped, stuck in a callback, held by a debugger): kill it with
+/// SIGKILL so its restart policy applies, as for a dead one. Time before `watching_since_ns`
+/// (when the supervisor itself was not running) does not count.
+fn check_heartbeats(
+    ns: &RunNamespace,
+    services: &mut [Supervised],
+    timeout_ns: u64,
+    watching_since_ns: u64,
+) {
+    let now = monotonic_ns();
+    for s in services.iter_mut().filter(|s| s.ready) {
+        let Some(child) = &s.child else { continue };
+        let beat = heartbeat::read(&keepsight_runtime::heartbeat_file(ns, s.kind.name()))
+            .unwrap_or(0);
+        let since = beat.max(watching_since_ns).max(s.ready_since_ns);
+        if now.saturating_sub(since) > timeout_ns {
+            tracing::error!(
+                service = s.kind.name(),
+                pid = child.id(),
+                silent_ms = now.saturating_sub(beat.max(s.ready_since_ns)) / 1_000_000,
+                "hung: no heartbeat; killing it"
+            );
+            process::signal(child, libc::SIGKILL);
+            // Not judged again until it is ready again.
+            s.ready = false;
+        }
+    }
+}
+
+/// Ctrl-Z: pauses the whole run like one job. The services (in their own process groups,
+/// so the terminal does not stop them) get SIGSTOP, then the supervisor stops itself; on
+/// SIGCONT (`fg`) it continues them.
+fn suspend_run(services: &[Supervised]) {
+    tracing::info!("suspended (Ctrl-Z): stopping the services; `fg` continues the run");
+    for s in services.iter().rev() {
+        if let Some(child) = &s.child {
+            process::signal(child, libc::SIGSTOP);
+        }
+    }
+    // SAFETY: raise has no preconditions; the process stops here until SIGCONT.
+    unsafe {
+        libc::raise(libc::SIGSTOP);
+    }
+    for s in services.iter() {
+        if let Some(child) = &s.child {
+            process::signal(child, libc::SIGCONT);
+        }
+    }
+    tracing::info!("continued");
 }
 
 /// Stops every service, the plant first (reverse start order), noting their CPU time.
@@ -667,7 +792,7 @@ impl Progress {
 
     fn finish(&self) {
         if self.enabled && self.tty && self.last.is_some() {
-            eprintln!();
+            let _ = writeln!(std::io::stderr());
         }
     }
 }

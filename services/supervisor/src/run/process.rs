@@ -71,12 +71,14 @@ pub fn signal(child: &Child, signal: libc::c_int) {
     }
 }
 
-/// Asks the child to stop (SIGTERM), waits up to `grace`, then kills it (SIGKILL); reaps it.
+/// Asks the child to stop (SIGTERM, then SIGCONT in case it is stopped), waits up to `grace`, then kills it (SIGKILL); reaps it.
 pub fn stop(child: &mut Child, grace: Duration) -> Option<ExitStatus> {
     if let Ok(Some(status)) = child.try_wait() {
         return Some(status);
     }
     signal(child, libc::SIGTERM);
+    // A stopped child (SIGSTOP, Ctrl-Z, hung) acts on SIGTERM only once continued.
+    signal(child, libc::SIGCONT);
     let deadline = Instant::now() + grace;
     while Instant::now() < deadline {
         if let Ok(Some(status)) = child.try_wait() {
@@ -88,10 +90,14 @@ pub fn stop(child: &mut Child, grace: Duration) -> Option<ExitStatus> {
     child.wait().ok()
 }
 
-/// Waits until `path` exists (a service's ready marker), the child exits, or `timeout`.
+/// Waits until `path` exists (a service's ready marker), the child exits, `timeout` passes
+/// or a stop signal arrives (see [`keepsight_ipc::signals`]).
 pub fn wait_ready(path: &Path, child: &mut Child, timeout: Duration) -> Result<(), String> {
     let deadline = Instant::now() + timeout;
     loop {
+        if keepsight_ipc::signals::stop_requested() {
+            return Err("was interrupted while starting".into());
+        }
         if path.exists() {
             return Ok(());
         }

@@ -71,6 +71,9 @@ pub struct Summary {
     pub cpu_percent_by_service: BTreeMap<String, f64>,
     /// The latency tuning in force during the run (what was asked for and permitted).
     pub tuning: AppliedTuning,
+    /// Realtime runs: frames due on the camera's schedule that were not captured, and why
+    /// (`null` in lockstep, where every frame is rendered on demand).
+    pub frames_missed: Option<crate::run::frames::MissedFrames>,
 }
 
 /// Latency tuning a run applied: `None` where not requested or not permitted.
@@ -127,6 +130,7 @@ impl Summary {
             latency: recorder.latency.summary(),
             cpu_percent_by_service,
             tuning: AppliedTuning::default(),
+            frames_missed: None,
             gaps: recorder.gaps,
             topic_deadline_misses: [
                 keepsight_msgs::topics::PLANT_STATE,
