@@ -73,8 +73,6 @@ fn summary(dir: &Path) -> serde_json::Value {
 
 fn assert_clean(sb: &Sandbox) {
     assert!(sb.leftovers().is_empty(), "{:?}", sb.leftovers());
-    let ipc = sb.ipc.path().display().to_string();
-    let _ = ipc;
 }
 
 #[test]
@@ -145,7 +143,10 @@ fn sigstop_and_sigcont_of_services_in_lockstep_leave_the_trajectory_unchanged() 
         let s = summary(&dir);
         assert_eq!(s["restarts"], 0, "{stopped:?}: {s:#}");
         let traj = std::fs::read_to_string(dir.join("trajectory.csv")).unwrap();
-        assert!(traj == reference, "{stopped:?}: trajectory differs from the undisturbed run");
+        assert!(
+            traj == reference,
+            "{stopped:?}: trajectory differs from the undisturbed run"
+        );
     }
     assert_clean(&sb);
 }
@@ -189,7 +190,10 @@ fn sigstop_and_sigcont_of_the_supervisor_in_lockstep_keep_the_convergence_time()
     assert_eq!(code, Some(0), "{stderr}");
     let s = summary(&dir);
     let t = s["sim_time_s"].as_f64().unwrap();
-    assert!((t - t_ref).abs() <= 0.034, "converged at {t} s instead of {t_ref} s");
+    assert!(
+        (t - t_ref).abs() <= 0.034,
+        "converged at {t} s instead of {t_ref} s"
+    );
     assert_eq!(s["stop_reason"], "goal-reached", "{s:#}");
     assert_clean(&sb);
 }
@@ -225,7 +229,11 @@ fn run_id_of(sb: &Sandbox) -> String {
 
 #[test]
 fn sigterm_and_sigint_during_start_up_stop_cleanly() {
-    for (sig, code) in [(libc::SIGTERM, 143), (libc::SIGINT, 130), (libc::SIGHUP, 129)] {
+    for (sig, code) in [
+        (libc::SIGTERM, 143),
+        (libc::SIGINT, 130),
+        (libc::SIGHUP, 129),
+    ] {
         let sb = Sandbox::new();
         let run = spawn_run(&sb, "startup", &[]);
         let sup = run.child.id() as i32;

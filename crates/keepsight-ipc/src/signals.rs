@@ -35,12 +35,8 @@ pub fn install() {
             // SAFETY: the action only stores into an atomic, which is async-signal-safe.
             let r = unsafe {
                 signal_hook::low_level::register(sig, move || {
-                    let _ = STOP_SIGNAL.compare_exchange(
-                        0,
-                        sig,
-                        Ordering::SeqCst,
-                        Ordering::SeqCst,
-                    );
+                    let _ =
+                        STOP_SIGNAL.compare_exchange(0, sig, Ordering::SeqCst, Ordering::SeqCst);
                 })
             };
             if let Err(e) = r {

@@ -117,7 +117,11 @@ pub fn run_wait_loop(
                         data = true;
                     }
                 }) {
-                    error.set(Some(IpcError::port(inputs[i].source.topic_name(), "wait", e)));
+                    error.set(Some(IpcError::port(
+                        inputs[i].source.topic_name(),
+                        "wait",
+                        e,
+                    )));
                     flow = ControlFlow::Break(());
                     break;
                 }

@@ -255,7 +255,13 @@ fn supervise(
     for i in 0..services.len() {
         let started = match signals::stop_signal() {
             Some(sig) => Err(RunError::Interrupted(sig)),
-            None => start_service(ns, &request.config_path, &mut services[i], ready_timeout, true),
+            None => start_service(
+                ns,
+                &request.config_path,
+                &mut services[i],
+                ready_timeout,
+                true,
+            ),
         };
         if let Err(e) = started {
             stop_all(&mut services);
@@ -287,7 +293,8 @@ fn supervise(
     let mut last_liveness = Instant::now();
     let file_source = config.camera.backend == keepsight_config::CameraBackend::File;
     // Hung services: no heartbeat for this long (see `check_heartbeats`).
-    let hang_timeout_ns = (config.supervisor.topic_deadline_ms.max(HANG_TIMEOUT_MIN_MS) * 1e6) as u64;
+    let hang_timeout_ns =
+        (config.supervisor.topic_deadline_ms.max(HANG_TIMEOUT_MIN_MS) * 1e6) as u64;
     // Heartbeats are judged only over time the supervisor itself was running.
     let mut watching_since_ns = monotonic_ns();
     let mut last_tick = Instant::now();
@@ -678,8 +685,8 @@ fn check_heartbeats(
     let now = monotonic_ns();
     for s in services.iter_mut().filter(|s| s.ready) {
         let Some(child) = &s.child else { continue };
-        let beat = heartbeat::read(&keepsight_runtime::heartbeat_file(ns, s.kind.name()))
-            .unwrap_or(0);
+        let beat =
+            heartbeat::read(&keepsight_runtime::heartbeat_file(ns, s.kind.name())).unwrap_or(0);
         let since = beat.max(watching_since_ns).max(s.ready_since_ns);
         if now.saturating_sub(since) > timeout_ns {
             tracing::error!(
