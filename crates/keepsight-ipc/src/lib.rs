@@ -6,18 +6,22 @@
 //!   pairs (each with a notifier / listener on an event service of the same name) and
 //!   zero-copy [`FramePublisher`]/[`FrameSubscriber`] for `camera/frame`;
 //! - [`run_wait_loop`]: block on several inputs with per-input deadlines and a tick,
-//!   returning on SIGINT/SIGTERM;
+//!   returning on SIGINT/SIGTERM/SIGHUP and resuming after any other signal;
+//! - [`signals`]: which signals mean stop (and Ctrl-Z), latched per process;
+//! - [`heartbeat`]: the liveness beat every wait loop writes for the supervisor;
 //! - [`qos_for`]: the per-topic shared-memory sizing every process shares.
 
 mod base_dir;
 mod clock;
 mod contract;
 mod error;
+pub mod heartbeat;
 mod namespace;
 mod ports;
 mod qos;
+pub mod signals;
 mod stale;
-mod wait;
+pub mod wait;
 
 pub use base_dir::{DEFAULT_IPC_BASE_PREFIX, IPC_BASE_ENV, default_ipc_base, ipc_base};
 pub use clock::monotonic_ns;

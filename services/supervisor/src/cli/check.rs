@@ -23,12 +23,12 @@ pub struct CheckArgs {
 pub fn run(args: &CheckArgs) -> Result<ExitCode, CliError> {
     let config = keepsight_config::load(&args.config, &args.set)?;
     super::check_goal_features(&args.config, &config, true)?;
-    println!("# {}: valid", args.config.display());
-    print!("{}", config.to_toml());
-    println!();
-    print!("{}", derived_values(&config));
-    println!();
-    print!("{}", programs(&config));
+    outln!("# {}: valid", args.config.display());
+    out!("{}", config.to_toml());
+    outln!();
+    out!("{}", derived_values(&config));
+    outln!();
+    out!("{}", programs(&config));
     Ok(ExitCode::SUCCESS)
 }
 
