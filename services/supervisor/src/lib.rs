@@ -6,6 +6,7 @@
 
 pub mod bench;
 pub mod metrics;
+pub mod output;
 pub mod plot;
 pub mod run;
 pub mod sensor;

@@ -34,67 +34,82 @@ pub fn sweep_map(path: &Path, config: &Config, rows: &[SweepRow]) -> Result<(), 
         .map(|r| r.start.x.hypot(r.start.y))
         .fold(config.r_max_m(), f64::max)
         * 1.08;
-    let root = SVGBackend::new(path, (900, 900)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| err(&e))?;
-    let converged = rows.iter().filter(|r| r.metrics.converged).count();
-    let caption = format!(
-        "keepsight sweep: {} of {} converged ({} law)",
-        converged,
-        rows.len(),
-        match config.controller.law {
-            keepsight_config::ControlLaw::Ideal => "ideal",
-            keepsight_config::ControlLaw::FiveMode => "five-mode",
-        }
-    );
-    let mut chart = ChartBuilder::on(&root)
-        .caption(caption, ("sans-serif", 22))
-        .margin(16)
-        .x_label_area_size(40)
-        .y_label_area_size(50)
-        .build_cartesian_2d(-reach..reach, -reach..reach)
-        .map_err(|e| err(&e))?;
-    draw_scene(&mut chart, config, reach).map_err(|e| err(&e))?;
-    let tick = reach * 0.025;
-    for (color, label, pick) in [
-        (CONVERGED, "converged", 0u8),
-        (
-            CONVERGED_WITH_FOV_LOSS,
-            "converged, landmark left the image",
-            1,
-        ),
-        (FAILED, "not converged", 2),
-    ] {
-        let class = |r: &SweepRow| match (r.metrics.converged, r.metrics.fov_violation_frames) {
-            (true, 0) => 0u8,
-            (true, _) => 1,
-            _ => 2,
-        };
-        let chosen: Vec<&SweepRow> = rows.iter().filter(|r| class(r) == pick).collect();
-        chart
-            .draw_series(chosen.iter().map(|r| {
-                let psi = r.start.psi_deg.to_radians();
-                PathElement::new(
-                    vec![
-                        (r.start.x, r.start.y),
-                        (r.start.x + tick * psi.cos(), r.start.y + tick * psi.sin()),
-                    ],
-                    color.stroke_width(1),
-                )
-            }))
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (900, 900)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| err(&e))?;
+        let converged = rows.iter().filter(|r| r.metrics.converged).count();
+        let caption = format!(
+            "keepsight sweep: {} of {} converged ({} law)",
+            converged,
+            rows.len(),
+            match config.controller.law {
+                keepsight_config::ControlLaw::Ideal => "ideal",
+                keepsight_config::ControlLaw::FiveMode => "five-mode",
+            }
+        );
+        let mut chart = ChartBuilder::on(&root)
+            .caption(caption, ("sans-serif", 22))
+            .margin(16)
+            .x_label_area_size(40)
+            .y_label_area_size(50)
+            .build_cartesian_2d(-reach..reach, -reach..reach)
             .map_err(|e| err(&e))?;
-        chart
-            .draw_series(
-                chosen
-                    .iter()
-                    .map(|r| Circle::new((r.start.x, r.start.y), 4, color.filled())),
-            )
-            .map_err(|e| err(&e))?
-            .label(format!("{label} ({})", chosen.len()))
-            .legend(move |(x, y)| Circle::new((x + 10, y), 4, color.filled()));
+        draw_scene(&mut chart, config, reach).map_err(|e| err(&e))?;
+        let tick = reach * 0.025;
+        for (color, label, pick) in [
+            (CONVERGED, "converged", 0u8),
+            (
+                CONVERGED_WITH_FOV_LOSS,
+                "converged, landmark left the image",
+                1,
+            ),
+            (FAILED, "not converged", 2),
+        ] {
+            let class = |r: &SweepRow| match (r.metrics.converged, r.metrics.fov_violation_frames) {
+                (true, 0) => 0u8,
+                (true, _) => 1,
+                _ => 2,
+            };
+            let chosen: Vec<&SweepRow> = rows.iter().filter(|r| class(r) == pick).collect();
+            chart
+                .draw_series(chosen.iter().map(|r| {
+                    let psi = r.start.psi_deg.to_radians();
+                    PathElement::new(
+                        vec![
+                            (r.start.x, r.start.y),
+                            (r.start.x + tick * psi.cos(), r.start.y + tick * psi.sin()),
+                        ],
+                        color.stroke_width(1),
+                    )
+                }))
+                .map_err(|e| err(&e))?;
+            chart
+                .draw_series(
+                    chosen
+                        .iter()
+                        .map(|r| Circle::new((r.start.x, r.start.y), 4, color.filled())),
+                )
+                .map_err(|e| err(&e))?
+                .label(format!("{label} ({})", chosen.len()))
+                .legend(move |(x, y)| Circle::new((x + 10, y), 4, color.filled()));
+        }
+        draw_legend(&mut chart).map_err(|e| err(&e))?;
+        root.present().map_err(|e| err(&e))?;
     }
-    draw_legend(&mut chart).map_err(|e| err(&e))?;
-    root.present().map_err(|e| err(&e))?;
-    Ok(())
+    save_svg(path, &svg)
+}
+
+/// Writes a rendered SVG to `path` through a temporary file renamed into place
+/// ([`crate::output::write_atomic`]), so no reader sees half a figure.
+pub fn save_svg(path: &Path, svg: &str) -> Result<(), PlotError> {
+    crate::output::write_bytes_atomic(path, svg.as_bytes()).map_err(|e| PlotError {
+        path: path.display().to_string(),
+        reason: match e {
+            crate::output::OutputError::Write { reason, .. }
+            | crate::output::OutputError::Refused { reason, .. } => reason,
+        },
+    })
 }
 
 /// Draws the series legend in the upper right corner of a world map.

@@ -37,6 +37,8 @@ pub fn run(args: &RunArgs) -> Result<ExitCode, CliError> {
             args.out.display()
         )));
     }
+    // A reused --out is cleaned (what keepsight wrote there before, listed in its manifest) or,
+    // when keepsight did not write it, refused: see keepsight::output.
     let request = RunRequest {
         config_path: args.config.clone(),
         overrides: args.set.clone(),
@@ -44,14 +46,16 @@ pub fn run(args: &RunArgs) -> Result<ExitCode, CliError> {
         faults,
     };
     keepsight_runtime::init_logging();
-    let summary = keepsight::run::run(&request, &config).map_err(|e| match e {
-        RunError::BadInput(e) => CliError::BadInput(e.to_string()),
-        RunError::Rejected(line) => CliError::BadInput(line),
-        RunError::Failed(e) => CliError::Failed(anyhow::anyhow!(e)),
-    })?;
+    let (summary, failed) = match keepsight::run::run(&request, &config) {
+        Ok(summary) => (summary, Vec::new()),
+        Err(RunError::OutputsIncomplete { summary, failed }) => (*summary, failed),
+        Err(RunError::BadInput(e)) => return Err(CliError::BadInput(e.to_string())),
+        Err(RunError::Rejected(line)) => return Err(CliError::BadInput(line)),
+        Err(RunError::Failed(e)) => return Err(CliError::Failed(anyhow::anyhow!(e))),
+    };
     let m = &summary.metrics;
     println!(
-        "{}: {} after {:.2} s scenario time ({:.2} s wall, {} frames); final position error {:.4} m, heading error {:.3} deg, max |phi| {:.2} deg, {} FOV-violation frames; wrote {}",
+        "{}: {} after {:.2} s scenario time ({:.2} s wall, {} frames); final position error {:.4} m, heading error {:.3} deg, max |phi| {:.2} deg, {} FOV-violation frames; {} {}",
         config.scenario.name,
         if m.converged {
             "converged"
@@ -65,8 +69,20 @@ pub fn run(args: &RunArgs) -> Result<ExitCode, CliError> {
         m.final_heading_error_deg,
         m.max_abs_phi_deg,
         m.fov_violation_frames,
+        if failed.is_empty() {
+            "wrote"
+        } else {
+            "could not write every file of"
+        },
         args.out.display()
     );
+    if !failed.is_empty() {
+        // One line per file that is missing; the files not named here are complete.
+        for e in &failed {
+            eprintln!("keepsight: {e}");
+        }
+        return Ok(ExitCode::from(1));
+    }
     Ok(if m.converged {
         ExitCode::SUCCESS
     } else {

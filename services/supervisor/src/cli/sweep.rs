@@ -1,9 +1,9 @@
 //! `keepsight sweep CONFIG (--starts FILE.csv | --grid N) [--out DIR] [--set ...]`.
 
 use super::CliError;
-use anyhow::Context;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
+use keepsight::output::{self, OutputError, SWEEP_FILES};
 use keepsight::plot::sweep_map;
 use keepsight::sweep::{
     Start, SweepError, SweepSummary, grid_starts, read_starts_csv, run_sweep, write_sweep_csv,
@@ -70,20 +70,8 @@ pub fn run(args: &SweepArgs) -> Result<ExitCode, CliError> {
         )?;
     progress.finish_and_clear();
     let summary = SweepSummary::of(&rows, wall.elapsed().as_secs_f64());
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("cannot create {}", args.out.display()))?;
-    let csv_path = args.out.join("sweep.csv");
-    let file = std::fs::File::create(&csv_path)
-        .with_context(|| format!("cannot create {}", csv_path.display()))?;
-    write_sweep_csv(file, &rows).with_context(|| format!("writing {}", csv_path.display()))?;
-    let svg_path = args.out.join("sweep.svg");
-    sweep_map(&svg_path, &config, &rows).map_err(anyhow::Error::from)?;
-    let json_path = args.out.join("sweep_summary.json");
-    std::fs::write(
-        &json_path,
-        serde_json::to_string_pretty(&summary).expect("summary serializes") + "\n",
-    )
-    .with_context(|| format!("cannot write {}", json_path.display()))?;
+    let failed = write_sweep_dir(&args.out, &config, &rows, &summary)?;
+    let [json_path, csv_path, svg_path] = SWEEP_FILES.map(|f| args.out.join(f));
     println!(
         "{} runs: {} converged ({:.1}%); worst final error {:.4} m / {:.3} deg; worst |phi| {:.2} deg; \
          FOV violations {} frames ({} plant steps); median path {:.2} m; wall {:.2} s",
@@ -98,6 +86,12 @@ pub fn run(args: &SweepArgs) -> Result<ExitCode, CliError> {
         summary.median_path_length_m,
         summary.wall_time_s
     );
+    if !failed.is_empty() {
+        for e in &failed {
+            eprintln!("keepsight: {e}");
+        }
+        return Ok(ExitCode::from(1));
+    }
     println!(
         "wrote {}, {}, {}",
         csv_path.display(),
@@ -105,4 +99,37 @@ pub fn run(args: &SweepArgs) -> Result<ExitCode, CliError> {
         json_path.display()
     );
     Ok(ExitCode::SUCCESS)
+}
+
+/// Prepares the sweep directory (a reused one is cleaned, a foreign one refused, see
+/// [`keepsight::output`]) and writes its files, each renamed into place when complete, the
+/// summary first; returns the files that could not be written.
+fn write_sweep_dir(
+    dir: &std::path::Path,
+    config: &keepsight_config::Config,
+    rows: &[keepsight::sweep::SweepRow],
+    summary: &SweepSummary,
+) -> Result<Vec<OutputError>, CliError> {
+    let names: Vec<String> = SWEEP_FILES.iter().map(|f| f.to_string()).collect();
+    output::prepare_dir(dir, &names, &output::known_outputs()).map_err(|e| match e {
+        OutputError::Refused { .. } => CliError::BadInput(e.to_string()),
+        OutputError::Write { .. } => CliError::Failed(anyhow::anyhow!(e)),
+    })?;
+    let json = serde_json::to_string_pretty(summary).expect("summary serializes") + "\n";
+    let mut failed = Vec::new();
+    for name in SWEEP_FILES {
+        let path = dir.join(name);
+        let result = match name {
+            "sweep_summary.json" => output::write_bytes_atomic(&path, json.as_bytes()),
+            "sweep.csv" => output::write_atomic(&path, |w| Ok(write_sweep_csv(w, rows)?)),
+            _ => sweep_map(&path, config, rows).map_err(|e| OutputError::Write {
+                path: path.clone(),
+                reason: e.reason,
+            }),
+        };
+        if let Err(e) = result {
+            failed.push(e);
+        }
+    }
+    Ok(failed)
 }

@@ -1,7 +1,7 @@
 //! `trajectory.svg` (path, annulus, switching surfaces, landmark, FOV wedges at intervals)
 //! and `errors.svg` (e_r and e_theta over time), like the paper's Fig. 6.
 
-use crate::plot::{PlotError, draw_legend, draw_scene};
+use crate::plot::{PlotError, draw_legend, draw_scene, save_svg};
 use crate::trajectory::TrajectoryRow;
 use keepsight_config::Config;
 use plotters::prelude::*;
@@ -25,55 +25,59 @@ pub fn trajectory_svg(
 ) -> Result<(), PlotError> {
     let err = plot_err(path);
     let reach = rows.iter().map(|r| r.r).fold(config.r_max_m(), f64::max) * 1.1;
-    let root = SVGBackend::new(path, (900, 900)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| err(&e))?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(
-            format!("keepsight trajectory: {}", config.scenario.name),
-            ("sans-serif", 22),
-        )
-        .margin(16)
-        .x_label_area_size(40)
-        .y_label_area_size(50)
-        .build_cartesian_2d(-reach..reach, -reach..reach)
-        .map_err(|e| err(&e))?;
-    draw_scene(&mut chart, config, reach).map_err(|e| err(&e))?;
-    let half_fov = config.camera.intrinsics().half_hfov_rad();
-    let wedge_len = config.r_star_m() * 0.35;
-    let every = (rows.len() / WEDGES).max(1);
-    for r in rows.iter().step_by(every) {
-        let edge = |side: f64| {
-            let a = r.psi + side * half_fov;
-            (r.x + wedge_len * a.cos(), r.y + wedge_len * a.sin())
-        };
-        chart
-            .draw_series(std::iter::once(Polygon::new(
-                vec![(r.x, r.y), edge(1.0), edge(-1.0)],
-                RGBColor(0xff, 0xa5, 0x00).mix(0.18).filled(),
-            )))
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (900, 900)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| err(&e))?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(
+                format!("keepsight trajectory: {}", config.scenario.name),
+                ("sans-serif", 22),
+            )
+            .margin(16)
+            .x_label_area_size(40)
+            .y_label_area_size(50)
+            .build_cartesian_2d(-reach..reach, -reach..reach)
             .map_err(|e| err(&e))?;
-    }
-    chart
-        .draw_series(LineSeries::new(
-            rows.iter().map(|r| (r.x, r.y)),
-            RED.stroke_width(2),
-        ))
-        .map_err(|e| err(&e))?
-        .label("path")
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED.stroke_width(2)));
-    if let Some(first) = rows.first() {
+        draw_scene(&mut chart, config, reach).map_err(|e| err(&e))?;
+        let half_fov = config.camera.intrinsics().half_hfov_rad();
+        let wedge_len = config.r_star_m() * 0.35;
+        let every = (rows.len() / WEDGES).max(1);
+        for r in rows.iter().step_by(every) {
+            let edge = |side: f64| {
+                let a = r.psi + side * half_fov;
+                (r.x + wedge_len * a.cos(), r.y + wedge_len * a.sin())
+            };
+            chart
+                .draw_series(std::iter::once(Polygon::new(
+                    vec![(r.x, r.y), edge(1.0), edge(-1.0)],
+                    RGBColor(0xff, 0xa5, 0x00).mix(0.18).filled(),
+                )))
+                .map_err(|e| err(&e))?;
+        }
         chart
-            .draw_series(std::iter::once(Circle::new(
-                (first.x, first.y),
-                5,
-                RED.filled(),
-            )))
+            .draw_series(LineSeries::new(
+                rows.iter().map(|r| (r.x, r.y)),
+                RED.stroke_width(2),
+            ))
             .map_err(|e| err(&e))?
-            .label("start")
-            .legend(|(x, y)| Circle::new((x + 10, y), 4, RED.filled()));
+            .label("path")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED.stroke_width(2)));
+        if let Some(first) = rows.first() {
+            chart
+                .draw_series(std::iter::once(Circle::new(
+                    (first.x, first.y),
+                    5,
+                    RED.filled(),
+                )))
+                .map_err(|e| err(&e))?
+                .label("start")
+                .legend(|(x, y)| Circle::new((x + 10, y), 4, RED.filled()));
+        }
+        draw_legend(&mut chart).map_err(|e| err(&e))?;
+        root.present().map_err(|e| err(&e))?;
     }
-    draw_legend(&mut chart).map_err(|e| err(&e))?;
-    root.present().map_err(|e| err(&e))
+    save_svg(path, &svg)
 }
 
 /// Title, axis label, value and colour of one error panel.
@@ -87,53 +91,57 @@ type ErrorSeries = (
 /// Draws e_r = r - r* and e_theta = theta - theta* over time, one panel each.
 pub fn errors_svg(path: &Path, config: &Config, rows: &[TrajectoryRow]) -> Result<(), PlotError> {
     let err = plot_err(path);
-    let root = SVGBackend::new(path, (900, 600)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| err(&e))?;
-    let panels = root.split_evenly((2, 1));
-    let t_max = rows.last().map_or(1.0, |r| r.t_s).max(1e-3);
-    let series: [ErrorSeries; 2] = [
-        ("e_r = r - r*", "e_r [m]", |r| r.e_r, BLUE),
-        (
-            "e_theta = theta - theta*",
-            "e_theta [deg]",
-            |r| r.e_theta.to_degrees(),
-            RED,
-        ),
-    ];
-    for (panel, (title, unit, value, color)) in panels.iter().zip(series) {
-        let (lo, hi) = rows
-            .iter()
-            .map(value)
-            .fold((0.0f64, 0.0f64), |(lo, hi), v| (lo.min(v), hi.max(v)));
-        let pad = ((hi - lo) * 0.08).max(1e-3);
-        let mut chart = ChartBuilder::on(panel)
-            .caption(
-                format!("{title} ({})", config.scenario.name),
-                ("sans-serif", 18),
-            )
-            .margin(10)
-            .x_label_area_size(35)
-            .y_label_area_size(60)
-            .build_cartesian_2d(0.0..t_max, (lo - pad)..(hi + pad))
-            .map_err(|e| err(&e))?;
-        chart
-            .configure_mesh()
-            .x_desc("t [s]")
-            .y_desc(unit)
-            .draw()
-            .map_err(|e| err(&e))?;
-        chart
-            .draw_series(LineSeries::new(
-                vec![(0.0, 0.0), (t_max, 0.0)],
-                BLACK.mix(0.4),
-            ))
-            .map_err(|e| err(&e))?;
-        chart
-            .draw_series(LineSeries::new(
-                rows.iter().map(|r| (r.t_s, value(r))),
-                color.stroke_width(2),
-            ))
-            .map_err(|e| err(&e))?;
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (900, 600)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| err(&e))?;
+        let panels = root.split_evenly((2, 1));
+        let t_max = rows.last().map_or(1.0, |r| r.t_s).max(1e-3);
+        let series: [ErrorSeries; 2] = [
+            ("e_r = r - r*", "e_r [m]", |r| r.e_r, BLUE),
+            (
+                "e_theta = theta - theta*",
+                "e_theta [deg]",
+                |r| r.e_theta.to_degrees(),
+                RED,
+            ),
+        ];
+        for (panel, (title, unit, value, color)) in panels.iter().zip(series) {
+            let (lo, hi) = rows
+                .iter()
+                .map(value)
+                .fold((0.0f64, 0.0f64), |(lo, hi), v| (lo.min(v), hi.max(v)));
+            let pad = ((hi - lo) * 0.08).max(1e-3);
+            let mut chart = ChartBuilder::on(panel)
+                .caption(
+                    format!("{title} ({})", config.scenario.name),
+                    ("sans-serif", 18),
+                )
+                .margin(10)
+                .x_label_area_size(35)
+                .y_label_area_size(60)
+                .build_cartesian_2d(0.0..t_max, (lo - pad)..(hi + pad))
+                .map_err(|e| err(&e))?;
+            chart
+                .configure_mesh()
+                .x_desc("t [s]")
+                .y_desc(unit)
+                .draw()
+                .map_err(|e| err(&e))?;
+            chart
+                .draw_series(LineSeries::new(
+                    vec![(0.0, 0.0), (t_max, 0.0)],
+                    BLACK.mix(0.4),
+                ))
+                .map_err(|e| err(&e))?;
+            chart
+                .draw_series(LineSeries::new(
+                    rows.iter().map(|r| (r.t_s, value(r))),
+                    color.stroke_width(2),
+                ))
+                .map_err(|e| err(&e))?;
+        }
+        root.present().map_err(|e| err(&e))?;
     }
-    root.present().map_err(|e| err(&e))
+    save_svg(path, &svg)
 }

@@ -55,6 +55,15 @@ pub enum RunError {
     /// The run failed (a service could not start, the pipeline stalled, I/O): exit code 1.
     #[error("{0}")]
     Failed(String),
+    /// The run ended but some files of the run directory could not be written (full or
+    /// read-only disk): exit code 1. The others were written completely.
+    #[error("{}", .failed.iter().map(ToString::to_string).collect::<Vec<_>>().join("; "))]
+    OutputsIncomplete {
+        /// The run's summary (written to `summary.json` unless that failed too).
+        summary: Box<Summary>,
+        /// The files that could not be written, with why.
+        failed: Vec<crate::output::OutputError>,
+    },
 }
 
 /// Why the run ended.
@@ -134,13 +143,15 @@ pub fn run(request: &RunRequest, config: &Config) -> Result<Summary, RunError> {
     let wall_start = Instant::now();
     let out = &request.out_dir;
     let logs = out.join("logs");
-    std::fs::create_dir_all(&logs).map_err(|e| {
-        ConfigError::new(
-            "--out",
-            out.display().to_string(),
-            format!("cannot create the output directory: {e}"),
-        )
-    })?;
+    // Before anything starts: a reused --out loses what an earlier run wrote there (logs
+    // included), a foreign or unwritable one stops the run here.
+    let files = crate::output::run_dir_files();
+    crate::output::prepare_dir(out, &files, &crate::output::known_outputs()).map_err(
+        |e| match e {
+            crate::output::OutputError::Refused { .. } => RunError::Rejected(e.to_string()),
+            crate::output::OutputError::Write { .. } => RunError::Failed(e.to_string()),
+        },
+    )?;
     let mut launches = Vec::new();
     for kind in ServiceKind::ALL {
         let binary = kind.binary(config);
@@ -415,14 +426,19 @@ fn supervise(
         &recorder,
     );
     summary.tuning = tuning;
-    report::write_run_dir(
+    let failed = report::write_run_dir(
         &request.out_dir,
         config,
         &rows,
         &recorder.frame_latencies(),
         &summary,
-    )
-    .map_err(RunError::Failed)?;
+    );
+    if !failed.is_empty() {
+        return Err(RunError::OutputsIncomplete {
+            summary: Box::new(summary),
+            failed,
+        });
+    }
     Ok(summary)
 }
 

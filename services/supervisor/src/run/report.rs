@@ -1,7 +1,8 @@
 //! The run directory: `trajectory.csv`, `summary.json`, `report.md`, `trajectory.svg` and
-//! `errors.svg` (DESIGN.md "Output files of run"), and `latency.csv` (per frame, realtime).
+//! `errors.svg`, and `latency.csv` (per frame, realtime).
 
 use crate::metrics::RunMetrics;
+use crate::output::{OutputError, RUN_FILES, write_atomic, write_bytes_atomic};
 use crate::run::StopReason;
 use crate::run::figures;
 use crate::run::latency::{FrameLatency, PipelineLatencySummary, write_latency_csv};
@@ -142,35 +143,42 @@ impl Summary {
     }
 }
 
-/// Writes every file of the run directory (`latency.csv` in realtime runs only).
+/// Writes every file of the run directory (`latency.csv` in realtime runs only), each
+/// through a temporary file renamed into place ([`crate::output`]), in the order of
+/// [`RUN_FILES`]: `summary.json` first. A file that cannot be written does not stop the
+/// others; returns what failed (empty: everything was written).
 pub fn write_run_dir(
     dir: &Path,
     config: &Config,
     rows: &[TrajectoryRow],
     frame_latencies: &[FrameLatency],
     summary: &Summary,
-) -> Result<(), String> {
-    let io = |what: &str, e: &dyn std::fmt::Display| {
-        format!("{}: cannot write {what}: {e}", dir.display())
+) -> Vec<OutputError> {
+    let json = serde_json::to_string_pretty(summary).expect("summary serializes") + "\n";
+    let svg_err = |e: crate::plot::PlotError| OutputError::Write {
+        path: e.path.into(),
+        reason: e.reason,
     };
-    let csv =
-        std::fs::File::create(dir.join("trajectory.csv")).map_err(|e| io("trajectory.csv", &e))?;
-    write_trajectory_csv(std::io::BufWriter::new(csv), rows)
-        .map_err(|e| io("trajectory.csv", &e))?;
-    if config.scenario.timing == Timing::Realtime {
-        let csv =
-            std::fs::File::create(dir.join("latency.csv")).map_err(|e| io("latency.csv", &e))?;
-        write_latency_csv(std::io::BufWriter::new(csv), frame_latencies)
-            .map_err(|e| io("latency.csv", &e))?;
+    let mut failed = Vec::new();
+    for name in RUN_FILES {
+        let path = dir.join(name);
+        let result = match name {
+            "summary.json" => write_bytes_atomic(&path, json.as_bytes()),
+            "trajectory.csv" => write_atomic(&path, |w| Ok(write_trajectory_csv(w, rows)?)),
+            "latency.csv" if config.scenario.timing == Timing::Realtime => {
+                write_atomic(&path, |w| Ok(write_latency_csv(w, frame_latencies)?))
+            }
+            "latency.csv" => Ok(()),
+            "report.md" => write_bytes_atomic(&path, report_md(config, summary).as_bytes()),
+            "trajectory.svg" => figures::trajectory_svg(&path, config, rows).map_err(svg_err),
+            "errors.svg" => figures::errors_svg(&path, config, rows).map_err(svg_err),
+            other => unreachable!("{other} is not a run file"),
+        };
+        if let Err(e) = result {
+            failed.push(e);
+        }
     }
-    let json = serde_json::to_string_pretty(summary).expect("summary serializes");
-    std::fs::write(dir.join("summary.json"), json + "\n").map_err(|e| io("summary.json", &e))?;
-    figures::trajectory_svg(&dir.join("trajectory.svg"), config, rows)
-        .map_err(|e| io("trajectory.svg", &e))?;
-    figures::errors_svg(&dir.join("errors.svg"), config, rows).map_err(|e| io("errors.svg", &e))?;
-    std::fs::write(dir.join("report.md"), report_md(config, summary))
-        .map_err(|e| io("report.md", &e))?;
-    Ok(())
+    failed
 }
 
 fn report_md(config: &Config, s: &Summary) -> String {
