@@ -12,7 +12,7 @@ use keepsight_msgs::{FrameHeader, PixelFormat, Pose2};
 use opencv::boxed_ref::BoxedRef;
 use opencv::core::{CV_8UC1, Mat, Size};
 use opencv::prelude::*;
-use opencv::videoio::{self, VideoWriter};
+use opencv::videoio::{self, VideoCapture, VideoWriter};
 use std::path::{Path, PathBuf};
 
 /// Container of a recording, chosen from the path.
@@ -61,14 +61,60 @@ pub struct RecordingInfo {
 }
 
 /// Writes Gray8 frames losslessly.
+///
+/// Nothing appears under the final names until the recording is complete: frames go to a
+/// temporary file (a video, `.NAME.keepsight-tmp.EXT`) or a temporary directory (an image
+/// sequence) next to the destination, are read back and counted when the recording is
+/// finished, and only then renamed into place together with the truth side-car. A failure
+/// (full or read-only disk, no permission) names the file and removes every temporary file,
+/// so no empty or partial recording is left behind.
 #[derive(Debug)]
 pub struct FrameRecorder {
     writer: VideoWriter,
     path: PathBuf,
+    /// Where OpenCV writes: the temporary video file, or the pattern inside the temporary
+    /// directory.
+    staging: PathBuf,
+    /// The temporary directory of an image sequence.
+    staging_dir: Option<PathBuf>,
     format: RecordingFormat,
     width_px: u32,
     height_px: u32,
     truth: Vec<TruthRow>,
+    /// Set once the recording is in place; until then dropping removes the temporaries.
+    committed: bool,
+    /// The directories `create` made for the recording, innermost first (removed again,
+    /// when empty, if the recording fails).
+    created_dirs: Vec<PathBuf>,
+}
+
+/// Removes the directories a failed recording created (innermost first), when empty.
+fn remove_created(dirs: &[PathBuf]) {
+    for d in dirs {
+        // `remove_dir` leaves a directory that holds anything.
+        let _ = std::fs::remove_dir(d);
+    }
+}
+
+/// `dir/.NAME.keepsight-tmp` next to `path` (for a video the extension is kept last, so the
+/// container is still chosen from it).
+fn staging_file(path: &Path, keep_extension: bool) -> PathBuf {
+    let name = path
+        .file_name()
+        .map_or_else(|| "recording".into(), |n| n.to_string_lossy().into_owned());
+    let name = match (keep_extension, path.extension()) {
+        (true, Some(ext)) => {
+            let stem = path.file_stem().unwrap_or_default().to_string_lossy();
+            format!(".{stem}.keepsight-tmp.{}", ext.to_string_lossy())
+        }
+        _ => format!(".{name}.keepsight-tmp"),
+    };
+    path.with_file_name(name)
+}
+
+/// `what: the OS error`.
+fn io_reason(what: &str, e: &std::io::Error) -> String {
+    format!("{what}: {e}")
 }
 
 impl FrameRecorder {
@@ -84,12 +130,59 @@ impl FrameRecorder {
             path: path.to_owned(),
             reason,
         };
+        // The directories this recording creates, removed again if it fails.
+        let mut created_dirs = Vec::new();
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir).map_err(|source| CameraError::Io {
-                path: dir.to_owned(),
-                source,
+            created_dirs = dir
+                .ancestors()
+                .take_while(|a| !a.as_os_str().is_empty() && !a.exists())
+                .map(Path::to_path_buf)
+                .collect();
+            std::fs::create_dir_all(dir).map_err(|e| {
+                fail(io_reason(
+                    &format!("cannot create the directory {}", dir.display()),
+                    &e,
+                ))
             })?;
         }
+        if format == RecordingFormat::Ffv1 && path.is_dir() {
+            return Err(fail("is a directory".into()));
+        }
+        // Create the staging place ourselves first: OpenCV only says "did not open" when the
+        // directory is read-only or not writable.
+        let (staging, staging_dir) = match format {
+            RecordingFormat::Ffv1 => {
+                let tmp = staging_file(path, true);
+                if let Err(e) = std::fs::File::create(&tmp) {
+                    remove_created(&created_dirs);
+                    return Err(fail(io_reason("cannot create a file there", &e)));
+                }
+                (tmp, None)
+            }
+            RecordingFormat::PngSequence => {
+                let dir = staging_file(path, false)
+                    .with_file_name(format!(".keepsight-tmp-{}", std::process::id()));
+                let _ = std::fs::remove_dir_all(&dir);
+                if let Err(e) = std::fs::create_dir(&dir) {
+                    remove_created(&created_dirs);
+                    return Err(fail(io_reason("cannot create a directory there", &e)));
+                }
+                let pattern = dir.join(path.file_name().unwrap_or_default());
+                (pattern, Some(dir))
+            }
+        };
+        let mut recorder = FrameRecorder {
+            writer: VideoWriter::default()?,
+            path: path.to_owned(),
+            staging,
+            staging_dir,
+            format,
+            width_px,
+            height_px,
+            truth: Vec::new(),
+            committed: false,
+            created_dirs,
+        };
         let (api, fourcc) = match format {
             RecordingFormat::Ffv1 => (
                 videoio::CAP_FFMPEG,
@@ -98,23 +191,23 @@ impl FrameRecorder {
             RecordingFormat::PngSequence => (videoio::CAP_IMAGES, 0),
         };
         let size = Size::new(width_px as i32, height_px as i32);
-        let writer = VideoWriter::new_with_backend(path.as_os_str(), api, fourcc, fps, size, false)
-            .map_err(|e| fail(format!("OpenCV cannot create the writer: {e}")))?;
-        if !writer.is_opened()? {
+        recorder.writer = VideoWriter::new_with_backend(
+            recorder.staging.as_os_str(),
+            api,
+            fourcc,
+            fps,
+            size,
+            false,
+        )
+        .map_err(|e| fail(format!("OpenCV cannot create the writer: {e}")))?;
+        if !recorder.writer.is_opened()? {
             return Err(fail(
                 "OpenCV's video writer did not open (is FFmpeg with FFV1 available? a PNG pattern \
                  such as frames/img_%05d.png needs no codec)"
                     .into(),
             ));
         }
-        Ok(FrameRecorder {
-            writer,
-            path: path.to_owned(),
-            format,
-            width_px,
-            height_px,
-            truth: Vec::new(),
-        })
+        Ok(recorder)
     }
 
     /// Appends one frame (Gray8 of the recorder's size, rows `header.stride_bytes` apart).
@@ -136,6 +229,18 @@ impl FrameRecorder {
                 ),
             });
         }
+        // Stop at once when the disk is full (the writer itself does not report it), instead
+        // of rendering the rest of the recording for nothing.
+        if let Some(full) = disk_full(self.staging.parent().unwrap_or(Path::new("."))) {
+            return Err(CameraError::Record {
+                path: self.path.clone(),
+                reason: format!(
+                    "stopped after {} frames: the file system holding {} is full: No space left on device",
+                    self.truth.len(),
+                    full.display()
+                ),
+            });
+        }
         let view = gray_view(pixels, header)?;
         self.writer.write(&view)?;
         self.truth.push(TruthRow {
@@ -146,18 +251,182 @@ impl FrameRecorder {
         Ok(())
     }
 
-    /// Closes the video and writes the truth side-car.
+    /// Closes the video, checks that every frame reads back, writes the truth side-car and
+    /// moves both into place (the truth file first, the recording last).
     pub fn finish(mut self) -> Result<RecordingInfo, CameraError> {
         self.writer.release()?;
+        let fail = |reason: String| CameraError::Record {
+            path: self.path.clone(),
+            reason,
+        };
+        let frames = self.truth.len() as u64;
+        let read_back = self.frames_readable()?;
+        if read_back != frames {
+            let mut reason = format!(
+                "the recording is incomplete: {read_back} of {frames} frames could be read back"
+            );
+            if let Some(dir) = self.staging.parent() {
+                reason.push_str(&disk_full_hint(dir));
+            }
+            return Err(fail(reason));
+        }
+        // Make the frames durable before they get their final names.
+        let sync = |p: &Path| std::fs::File::open(p).and_then(|f| f.sync_all());
+        match &self.staging_dir {
+            None => sync(&self.staging).map_err(|e| fail(io_reason("cannot sync", &e)))?,
+            Some(dir) => {
+                for entry in std::fs::read_dir(dir)
+                    .map_err(|e| fail(io_reason("cannot list the frames", &e)))?
+                    .flatten()
+                {
+                    sync(&entry.path()).map_err(|e| fail(io_reason("cannot sync", &e)))?;
+                }
+            }
+        }
         let truth = truth_path(&self.path);
-        write_truth(&truth, &self.truth)?;
+        let truth_tmp = staging_file(&truth, false);
+        let written = write_truth(&truth_tmp, &self.truth)
+            .and_then(|()| {
+                sync(&truth_tmp).map_err(|source| CameraError::Io {
+                    path: truth.clone(),
+                    source,
+                })
+            })
+            .and_then(|()| {
+                std::fs::rename(&truth_tmp, &truth).map_err(|source| CameraError::Io {
+                    path: truth.clone(),
+                    source,
+                })
+            });
+        if let Err(e) = written {
+            let _ = std::fs::remove_file(&truth_tmp);
+            return Err(match e {
+                CameraError::Io { source, .. } => CameraError::Record {
+                    path: truth,
+                    reason: io_reason("cannot write the truth side-car", &source),
+                },
+                other => other,
+            });
+        }
+        let placed = match &self.staging_dir {
+            None => std::fs::rename(&self.staging, &self.path),
+            Some(dir) => std::fs::read_dir(dir).and_then(|entries| {
+                let target = self.path.parent().unwrap_or(Path::new("."));
+                for entry in entries.flatten() {
+                    std::fs::rename(entry.path(), target.join(entry.file_name()))?;
+                }
+                Ok(())
+            }),
+        };
+        if let Err(e) = placed {
+            let _ = std::fs::remove_file(&truth);
+            return Err(fail(io_reason("cannot move the recording into place", &e)));
+        }
+        self.committed = true;
+        self.remove_staging();
+        if let Some(dir) = self.path.parent().and_then(|d| std::fs::File::open(d).ok()) {
+            let _ = dir.sync_all();
+        }
         Ok(RecordingInfo {
-            path: self.path,
+            path: self.path.clone(),
             truth_path: truth,
             format: self.format,
-            frames: self.truth.len() as u64,
+            frames,
         })
     }
+
+    /// Frames of the staged recording that decode.
+    fn frames_readable(&self) -> Result<u64, CameraError> {
+        match &self.staging_dir {
+            None => {
+                let mut capture =
+                    VideoCapture::from_file(self.staging.as_os_str(), videoio::CAP_FFMPEG)?;
+                if !capture.is_opened()? {
+                    return Ok(0);
+                }
+                let mut frame = Mat::default();
+                let mut n = 0;
+                while capture.read(&mut frame)? && !frame.empty() {
+                    n += 1;
+                }
+                Ok(n)
+            }
+            Some(dir) => {
+                let mut n = 0;
+                for entry in std::fs::read_dir(dir)
+                    .map_err(|source| CameraError::Io {
+                        path: self.path.clone(),
+                        source,
+                    })?
+                    .flatten()
+                {
+                    let img = opencv::imgcodecs::imread(
+                        entry.path().as_os_str(),
+                        opencv::imgcodecs::IMREAD_UNCHANGED,
+                    )?;
+                    if !img.empty() {
+                        n += 1;
+                    }
+                }
+                Ok(n)
+            }
+        }
+    }
+
+    /// Removes the temporary file or directory (nothing under a final name).
+    fn remove_staging(&self) {
+        match &self.staging_dir {
+            None => {
+                let _ = std::fs::remove_file(&self.staging);
+            }
+            Some(dir) => {
+                let _ = std::fs::remove_dir_all(dir);
+            }
+        }
+    }
+}
+
+impl Drop for FrameRecorder {
+    fn drop(&mut self) {
+        if !self.committed {
+            let _ = self.writer.release();
+            self.remove_staging();
+            remove_created(&self.created_dirs);
+        }
+    }
+}
+
+/// " (the file system ... is full ...)" when `dir`'s file system has less than 1 MiB left
+/// (a frame may need more than what is left).
+fn disk_full_hint(dir: &Path) -> String {
+    match free_bytes(dir) {
+        Some(free) if free < 1 << 20 => format!(
+            " (the file system holding {} is full, {free} bytes left: No space left on device)",
+            dir.display()
+        ),
+        _ => String::new(),
+    }
+}
+
+/// Bytes an unprivileged writer may still use on the file system holding `dir`.
+fn free_bytes(dir: &Path) -> Option<u64> {
+    let c = std::ffi::CString::new(dir.as_os_str().as_encoded_bytes()).ok()?;
+    // SAFETY: statvfs writes into the zeroed struct; the path is a valid C string.
+    let mut st: libc::statvfs = unsafe { std::mem::zeroed() };
+    if unsafe { libc::statvfs(c.as_ptr(), &mut st) } != 0 {
+        return None;
+    }
+    Some(st.f_bavail as u64 * st.f_frsize as u64)
+}
+
+/// `Some(dir)` when the file system holding `dir` has no space left.
+fn disk_full(dir: &Path) -> Option<PathBuf> {
+    let dir = if dir.as_os_str().is_empty() {
+        Path::new(".")
+    } else {
+        dir
+    };
+    (free_bytes(dir)? == 0).then(|| dir.to_owned())
 }
 
 /// A read-only Gray8 `Mat` over a frame buffer.

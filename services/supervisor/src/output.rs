@@ -217,7 +217,7 @@ fn clean_dir(dir: &Path, known: &[String]) -> Result<(), OutputError> {
         for p in [temp_path(&path), path] {
             // A symlink is removed itself, never what it points to; directories are kept.
             if std::fs::symlink_metadata(&p).is_ok_and(|m| !m.is_dir()) {
-                std::fs::remove_file(&p).map_err(|e| OutputError::Refused {
+                std::fs::remove_file(&p).map_err(|e| OutputError::Write {
                     path: p.clone(),
                     reason: format!("cannot remove this output of an earlier run: {e}"),
                 })?;

@@ -5,10 +5,9 @@
 //! process (ground-truth measurements) to get one.
 
 use super::CliError;
-use anyhow::Context;
 use clap::Args;
 use keepsight::sensor::GroundTruthSensor;
-use keepsight_camera::{record_synthetic, requests_for_trajectory};
+use keepsight_camera::{RecordingFormat, record_synthetic, requests_for_trajectory};
 use keepsight_config::ConfigError;
 use keepsight_msgs::Pose2;
 use std::path::{Path, PathBuf};
@@ -69,6 +68,14 @@ fn read_trajectory(path: &Path) -> Result<Vec<Pose2>, CliError> {
 /// Renders and records.
 pub fn run(args: &RecordArgs) -> Result<ExitCode, CliError> {
     let config = keepsight_config::load(&args.config, &args.set)?;
+    // A path that cannot name a recording is bad input (exit 2), found before any rendering.
+    RecordingFormat::for_path(&args.out).map_err(|e| CliError::BadInput(format!("--out: {e}")))?;
+    if args.out.is_dir() {
+        return Err(CliError::BadInput(format!(
+            "--out: {}: is a directory, expected a .mkv/.avi file or a .png pattern",
+            args.out.display()
+        )));
+    }
     let poses = match &args.trajectory {
         Some(path) => read_trajectory(path)?,
         None => {
@@ -92,8 +99,9 @@ pub fn run(args: &RecordArgs) -> Result<ExitCode, CliError> {
         .into());
     }
     let requests = requests_for_trajectory(&poses, config.camera.fps);
+    // An I/O failure (read-only or full disk) names the file; nothing partial is left.
     let info = record_synthetic(&config, &requests, &args.out)
-        .with_context(|| format!("cannot record {}", args.out.display()))?;
+        .map_err(|e| CliError::Failed(anyhow::anyhow!(e)))?;
     println!(
         "recorded {} frames to {} ({info:?})",
         requests.len(),
