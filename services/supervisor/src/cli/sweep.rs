@@ -44,6 +44,7 @@ pub fn run(args: &SweepArgs) -> Result<ExitCode, CliError> {
         (None, Some(n)) => (grid_starts(&config, n as usize), format!("--grid {n}")),
         (None, None) => unreachable!("clap requires --starts or --grid"),
     };
+    prepare_sweep_dir(&args.out)?;
     let threads = args
         .threads
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
@@ -101,20 +102,24 @@ pub fn run(args: &SweepArgs) -> Result<ExitCode, CliError> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// Prepares the sweep directory (a reused one is cleaned, a foreign one refused, see
-/// [`keepsight::output`]) and writes its files, each renamed into place when complete, the
-/// summary first; returns the files that could not be written.
+/// Prepares the sweep directory before the sweep runs: a reused one is cleaned, a foreign
+/// one refused (see [`keepsight::output`]).
+fn prepare_sweep_dir(dir: &std::path::Path) -> Result<(), CliError> {
+    let names: Vec<String> = SWEEP_FILES.iter().map(|f| f.to_string()).collect();
+    output::prepare_dir(dir, &names, &output::known_outputs()).map_err(|e| match e {
+        OutputError::Refused { .. } => CliError::BadInput(e.to_string()),
+        OutputError::Write { .. } => CliError::Failed(anyhow::anyhow!(e)),
+    })
+}
+
+/// Writes the sweep's files, each renamed into place when complete, the summary first;
+/// returns the files that could not be written.
 fn write_sweep_dir(
     dir: &std::path::Path,
     config: &keepsight_config::Config,
     rows: &[keepsight::sweep::SweepRow],
     summary: &SweepSummary,
 ) -> Result<Vec<OutputError>, CliError> {
-    let names: Vec<String> = SWEEP_FILES.iter().map(|f| f.to_string()).collect();
-    output::prepare_dir(dir, &names, &output::known_outputs()).map_err(|e| match e {
-        OutputError::Refused { .. } => CliError::BadInput(e.to_string()),
-        OutputError::Write { .. } => CliError::Failed(anyhow::anyhow!(e)),
-    })?;
     let json = serde_json::to_string_pretty(summary).expect("summary serializes") + "\n";
     let mut failed = Vec::new();
     for name in SWEEP_FILES {
