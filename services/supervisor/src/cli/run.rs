@@ -50,6 +50,8 @@ pub fn run(args: &RunArgs) -> Result<ExitCode, CliError> {
             args.out.display()
         )));
     }
+    // A reused --out is cleaned (what keepsight wrote there before, listed in its manifest) or,
+    // when keepsight did not write it, refused: see keepsight::output.
     let request = RunRequest {
         config_path: args.config.clone(),
         overrides: args.set.clone(),
@@ -57,17 +59,22 @@ pub fn run(args: &RunArgs) -> Result<ExitCode, CliError> {
         faults,
     };
     keepsight_runtime::init_logging();
-    let summary = keepsight::run::run(&request, &config).map_err(|e| match e {
-        RunError::BadInput(e) => CliError::BadInput(e.to_string()),
-        RunError::Rejected(line) => CliError::BadInput(line),
-        RunError::Failed(e) => CliError::Failed(anyhow::anyhow!(e)),
-        RunError::Interrupted(sig) => {
-            CliError::Stopped(e.to_string(), keepsight_ipc::signals::exit_code_for(sig))
+    let (summary, failed) = match keepsight::run::run(&request, &config) {
+        Ok(summary) => (summary, Vec::new()),
+        Err(RunError::OutputsIncomplete { summary, failed }) => (*summary, failed),
+        Err(RunError::BadInput(e)) => return Err(CliError::BadInput(e.to_string())),
+        Err(RunError::Rejected(line)) => return Err(CliError::BadInput(line)),
+        Err(RunError::Failed(e)) => return Err(CliError::Failed(anyhow::anyhow!(e))),
+        Err(e @ RunError::Interrupted(sig)) => {
+            return Err(CliError::Stopped(
+                e.to_string(),
+                keepsight_ipc::signals::exit_code_for(sig),
+            ));
         }
-    })?;
+    };
     let m = &summary.metrics;
     outln!(
-        "{}: {} after {:.2} s scenario time ({:.2} s wall, {} frames); final position error {:.4} m, heading error {:.3} deg, max |phi| {:.2} deg, {} FOV-violation frames; wrote {}",
+        "{}: {} after {:.2} s scenario time ({:.2} s wall, {} frames); final position error {:.4} m, heading error {:.3} deg, max |phi| {:.2} deg, {} FOV-violation frames; {} {}",
         config.scenario.name,
         if m.converged {
             "converged"
@@ -81,8 +88,20 @@ pub fn run(args: &RunArgs) -> Result<ExitCode, CliError> {
         m.final_heading_error_deg,
         m.max_abs_phi_deg,
         m.fov_violation_frames,
+        if failed.is_empty() {
+            "wrote"
+        } else {
+            "could not write every file of"
+        },
         args.out.display()
     );
+    if !failed.is_empty() {
+        // One line per file that is missing; the files not named here are complete.
+        for e in &failed {
+            errln!("keepsight: {e}");
+        }
+        return Ok(ExitCode::from(1));
+    }
     // Stopped by SIGINT/SIGTERM/SIGHUP: the outputs are written; exit 128 + the signal.
     if summary.stop_reason == keepsight::run::StopReason::Interrupted.name()
         && let Some(sig) = keepsight_ipc::signals::stop_signal()
