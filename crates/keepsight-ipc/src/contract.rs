@@ -5,7 +5,10 @@
 use crate::error::IpcError;
 use iceoryx2::prelude::ZeroCopySend;
 use iceoryx2_bb_elementary::package_version::PackageVersion;
-use keepsight_msgs::{ControlStatus, FrameHeader, PlantState, PoseEstimate, VelocityCommand};
+use keepsight_msgs::{
+    ControlStatus, FrameHeader, FrameUserHeader, PlantState, PoseEstimate, SampleOrigin,
+    VelocityCommand,
+};
 
 /// iceoryx2 version and message layout fingerprint of this build.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -37,6 +40,8 @@ impl Contract {
                 entry::<VelocityCommand>(),
                 entry::<PlantState>(),
                 entry::<ControlStatus>(),
+                entry::<SampleOrigin>(),
+                entry::<FrameUserHeader>(),
             ]
             .join(";"),
         }

@@ -28,8 +28,9 @@ pub enum IpcError {
     },
     /// A second publisher tried to open a single-publisher topic.
     #[error(
-        "topic `{topic}` admits exactly one publisher and one is already running in run namespace \
-         `{run_id}`: stop the other command source (controller or teleop) or use another run id"
+        "topic `{topic}` admits exactly one publisher (plus one spare slot for its restart) and both \
+         are taken in run namespace `{run_id}`: stop the other command source (controller or \
+         teleop) or use another run id"
     )]
     SecondPublisher {
         /// The topic name.
@@ -51,6 +52,16 @@ pub enum IpcError {
         theirs: String,
         /// This process's value.
         ours: String,
+    },
+    /// The run credentials handed over in the environment are malformed.
+    #[error(
+        "{variable}: {reason} (it is set by `keepsight run`; unset it to run outside a supervised run)"
+    )]
+    BadCredentials {
+        /// The environment variable.
+        variable: &'static str,
+        /// What is wrong with its value.
+        reason: String,
     },
     /// A frame does not fit the loan the frame publisher was created for.
     #[error(

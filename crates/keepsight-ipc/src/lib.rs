@@ -7,12 +7,15 @@
 //!   zero-copy [`FramePublisher`]/[`FrameSubscriber`] for `camera/frame`;
 //! - [`run_wait_loop`]: block on several inputs with per-input deadlines and a tick,
 //!   returning on SIGINT/SIGTERM;
+//! - [`Credentials`]: the run token and incarnation stamped into every sample's
+//!   [`keepsight_msgs::SampleOrigin`] header; subscribers drop samples without the run's token;
 //! - [`qos_for`]: the per-topic shared-memory sizing every process shares.
 
 mod clock;
 mod contract;
 mod error;
 mod namespace;
+mod origin;
 mod ports;
 mod qos;
 mod wait;
@@ -23,6 +26,7 @@ pub use error::IpcError;
 pub use namespace::{
     CleanupReport, DEFAULT_IPC_BASE, IPC_BASE_ENV, NodeInfo, RUN_ID_ENV, RunNamespace, SHM_DIR,
 };
+pub use origin::{Credentials, INCARNATION_ENV, RUN_TOKEN_ENV, RunToken, admits};
 pub use ports::{
     DATA_EVENT, Frame, FrameLoan, FramePublisher, FrameSubscriber, Ipc, PUBLISHER_DEAD_EVENT,
     Participant, Publisher, Subscriber, Wakeable,

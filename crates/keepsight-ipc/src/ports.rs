@@ -3,6 +3,7 @@
 
 use crate::error::IpcError;
 use crate::namespace::RunNamespace;
+use crate::origin::{Admission, Credentials};
 use crate::qos::{TopicQos, qos_for};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
@@ -13,7 +14,7 @@ use iceoryx2::sample_mut::SampleMut;
 use iceoryx2::service::builder::publish_subscribe::{
     PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError,
 };
-use keepsight_msgs::{FrameHeader, topics};
+use keepsight_msgs::{FrameHeader, FrameUserHeader, SampleOrigin, topics};
 use std::fmt::Debug;
 use std::time::Duration;
 
@@ -30,13 +31,25 @@ const MAX_EVENT_ID: usize = 3;
 pub struct Participant {
     node: Node<Ipc>,
     run_id: String,
+    credentials: Credentials,
 }
 
 impl Participant {
     /// Joins the namespace as node `name`, after checking the namespace's contract (same
     /// iceoryx2 version and message layouts as this build). Termination signals are noted
-    /// by iceoryx2 and end [`crate::run_wait_loop`].
+    /// by iceoryx2 and end [`crate::run_wait_loop`]. The run credentials come from the
+    /// environment ([`Credentials::from_env`]).
     pub fn join(ns: &RunNamespace, name: &str) -> Result<Self, IpcError> {
+        Self::join_with(ns, name, Credentials::from_env()?)
+    }
+
+    /// Like [`Participant::join`] with explicit credentials (the supervisor, which creates
+    /// the run token, and tests).
+    pub fn join_with(
+        ns: &RunNamespace,
+        name: &str,
+        credentials: Credentials,
+    ) -> Result<Self, IpcError> {
         ns.check_contract()?;
         let node_name: NodeName = name
             .try_into()
@@ -49,7 +62,13 @@ impl Participant {
         Ok(Participant {
             node,
             run_id: ns.run_id().to_owned(),
+            credentials,
         })
+    }
+
+    /// The credentials this participant stamps and expects.
+    pub fn credentials(&self) -> Credentials {
+        self.credentials
     }
 
     /// The underlying iceoryx2 node.
@@ -93,6 +112,7 @@ impl Participant {
         let notifier = self.event(topic, &qos)?.notifier(topic)?;
         Ok(Publisher {
             topic: topic.to_owned(),
+            origin: self.credentials.origin(),
             publisher,
             notifier,
             _svc: svc,
@@ -116,6 +136,7 @@ impl Participant {
             subscriber,
             listener,
             svc,
+            admission: Admission::new(self.credentials.token),
         })
     }
 
@@ -149,6 +170,7 @@ impl Participant {
         let notifier = self.event(topic, qos)?.notifier(topic)?;
         Ok(FramePublisher {
             topic: topic.to_owned(),
+            origin: self.credentials.origin(),
             max_frame_bytes,
             publisher,
             notifier,
@@ -178,6 +200,7 @@ impl Participant {
             topic: topic.to_owned(),
             subscriber,
             listener,
+            admission: Admission::new(self.credentials.token),
         })
     }
 
@@ -223,9 +246,10 @@ fn service_name(topic: &str) -> Result<ServiceName, IpcError> {
         .map_err(|e| IpcError::port(topic, "name service", e))
 }
 
-type TypedFactory<T> = iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, T, ()>;
+type TypedFactory<T> =
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, T, SampleOrigin>;
 type FrameFactory =
-    iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, [u8], FrameHeader>;
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, [u8], FrameUserHeader>;
 
 /// Applies a [`TopicQos`] to a publish-subscribe service builder.
 macro_rules! with_qos {
@@ -292,11 +316,21 @@ fn open_typed<T: Debug + ZeroCopySend + 'static>(
 ) -> Result<TypedFactory<T>, IpcError> {
     let name = service_name(topic)?;
     open_retrying(topic, || {
-        with_qos!(node.service_builder(&name).publish_subscribe::<T>(), qos).open_or_create()
+        with_qos!(
+            node.service_builder(&name)
+                .publish_subscribe::<T>()
+                .user_header::<SampleOrigin>(),
+            qos
+        )
+        .open_or_create()
     })
     .map_err(|e| {
         // SAFETY: reads the compile-time type name.
-        let expected = unsafe { <T as ZeroCopySend>::type_name() }.to_owned();
+        let expected = format!(
+            "{} with user header {}",
+            unsafe { <T as ZeroCopySend>::type_name() },
+            unsafe { <SampleOrigin as ZeroCopySend>::type_name() }
+        );
         map_open_error(topic, expected, core::mem::size_of::<T>(), e)
     })
 }
@@ -307,18 +341,18 @@ fn open_frames(node: &Node<Ipc>, topic: &str, qos: &TopicQos) -> Result<FrameFac
         with_qos!(
             node.service_builder(&name)
                 .publish_subscribe::<[u8]>()
-                .user_header::<FrameHeader>(),
+                .user_header::<FrameUserHeader>(),
             qos
         )
         .open_or_create()
     })
     .map_err(|e| {
         // SAFETY: reads the compile-time type name.
-        let header = unsafe { <FrameHeader as ZeroCopySend>::type_name() };
+        let header = unsafe { <FrameUserHeader as ZeroCopySend>::type_name() };
         map_open_error(
             topic,
             format!("[u8] with user header {header}"),
-            core::mem::size_of::<FrameHeader>(),
+            core::mem::size_of::<FrameUserHeader>(),
             e,
         )
     })
@@ -348,7 +382,8 @@ impl EventPorts {
 /// Publishes `T` samples and wakes the topic's subscribers.
 pub struct Publisher<T: Debug + ZeroCopySend + 'static> {
     topic: String,
-    publisher: iceoryx2::port::publisher::Publisher<Ipc, T, ()>,
+    origin: SampleOrigin,
+    publisher: iceoryx2::port::publisher::Publisher<Ipc, T, SampleOrigin>,
     notifier: Notifier<Ipc>,
     _svc: TypedFactory<T>,
 }
@@ -357,14 +392,7 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Publisher<T> {
     /// Writes `msg` into shared memory, delivers it and notifies the listeners; returns the
     /// number of subscribers reached.
     pub fn send(&self, msg: T) -> Result<usize, IpcError> {
-        let sample = self
-            .publisher
-            .loan_uninit()
-            .map_err(|e| IpcError::port(&self.topic, "loan", e))?;
-        let delivered = sample
-            .write_payload(msg)
-            .send()
-            .map_err(|e| IpcError::port(&self.topic, "send", e))?;
+        let delivered = self.send_quiet(msg)?;
         self.notifier
             .notify()
             .map_err(|e| IpcError::port(&self.topic, "notify", e))?;
@@ -374,9 +402,12 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Publisher<T> {
     /// Delivers `msg` without waking the listeners (they see it at their next wake-up); for
     /// high-rate topics whose consumers only need batches, e.g. `plant/state` at 1 kHz.
     pub fn send_quiet(&self, msg: T) -> Result<usize, IpcError> {
-        self.publisher
+        let mut sample = self
+            .publisher
             .loan_uninit()
-            .map_err(|e| IpcError::port(&self.topic, "loan", e))?
+            .map_err(|e| IpcError::port(&self.topic, "loan", e))?;
+        *sample.user_header_mut() = self.origin;
+        sample
             .write_payload(msg)
             .send()
             .map_err(|e| IpcError::port(&self.topic, "send", e))
@@ -399,24 +430,43 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Publisher<T> {
 /// Receives `T` samples; blocks through its listener in [`crate::run_wait_loop`].
 pub struct Subscriber<T: Debug + ZeroCopySend + 'static> {
     topic: String,
-    subscriber: iceoryx2::port::subscriber::Subscriber<Ipc, T, ()>,
+    subscriber: iceoryx2::port::subscriber::Subscriber<Ipc, T, SampleOrigin>,
     listener: Listener<Ipc>,
     svc: TypedFactory<T>,
+    admission: Admission,
 }
 
 impl<T: Debug + ZeroCopySend + Copy + 'static> Subscriber<T> {
-    /// Hands every queued sample to `f` in arrival order; returns how many there were.
+    /// Hands every queued sample of the run's own services to `f` in arrival order; returns
+    /// how many there were. Samples without the run's token are dropped and counted
+    /// ([`Subscriber::rejected`]).
     pub fn drain(&self, mut f: impl FnMut(&T)) -> Result<usize, IpcError> {
+        self.drain_with_origin(|m, _| f(m))
+    }
+
+    /// Like [`Subscriber::drain`], also handing over each sample's [`SampleOrigin`] (which
+    /// incarnation of its service published it).
+    pub fn drain_with_origin(
+        &self,
+        mut f: impl FnMut(&T, &SampleOrigin),
+    ) -> Result<usize, IpcError> {
         let mut n = 0;
         while let Some(sample) = self
             .subscriber
             .receive()
             .map_err(|e| IpcError::port(&self.topic, "receive", e))?
         {
-            f(sample.payload());
-            n += 1;
+            if self.admission.admit(&self.topic, sample.user_header()) {
+                f(sample.payload(), sample.user_header());
+                n += 1;
+            }
         }
         Ok(n)
+    }
+
+    /// Samples dropped so far because they did not carry the run's token.
+    pub fn rejected(&self) -> u64 {
+        self.admission.rejected()
     }
 
     /// Drains the queue and returns the newest sample, if any arrived.
@@ -440,15 +490,16 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Subscriber<T> {
 /// Publishes camera frames written in place into shared memory.
 pub struct FramePublisher {
     topic: String,
+    origin: SampleOrigin,
     max_frame_bytes: usize,
-    publisher: iceoryx2::port::publisher::Publisher<Ipc, [u8], FrameHeader>,
+    publisher: iceoryx2::port::publisher::Publisher<Ipc, [u8], FrameUserHeader>,
     notifier: Notifier<Ipc>,
     _svc: FrameFactory,
 }
 
 /// A frame being written in shared memory; [`FrameLoan::send`] publishes it.
 pub struct FrameLoan<'a> {
-    sample: SampleMut<Ipc, [u8], FrameHeader>,
+    sample: SampleMut<Ipc, [u8], FrameUserHeader>,
     owner: &'a FramePublisher,
 }
 
@@ -469,9 +520,13 @@ impl FramePublisher {
             .map_err(|e| IpcError::port(&self.topic, "loan", e))?;
         let payload = uninit.payload_mut();
         // SAFETY: `payload` is `len` writable bytes; after filling every byte it is initialized.
-        let sample = unsafe {
+        let mut sample = unsafe {
             core::ptr::write_bytes(payload.as_mut_ptr(), fill, payload.len());
             uninit.assume_init()
+        };
+        *sample.user_header_mut() = FrameUserHeader {
+            origin: self.origin,
+            frame: FrameHeader::default(),
         };
         Ok(FrameLoan {
             sample,
@@ -498,7 +553,7 @@ impl FrameLoan<'_> {
 
     /// The frame's header.
     pub fn header_mut(&mut self) -> &mut FrameHeader {
-        self.sample.user_header_mut()
+        &mut self.sample.user_header_mut().frame
     }
 
     /// Publishes the frame without waking the listeners; for subscribers that poll
@@ -527,19 +582,25 @@ impl FrameLoan<'_> {
 /// Receives camera frames (latest only) without copying them.
 pub struct FrameSubscriber {
     topic: String,
-    subscriber: iceoryx2::port::subscriber::Subscriber<Ipc, [u8], FrameHeader>,
+    subscriber: iceoryx2::port::subscriber::Subscriber<Ipc, [u8], FrameUserHeader>,
     listener: Listener<Ipc>,
+    admission: Admission,
 }
 
 /// A received frame, still in shared memory; dropping it returns the memory.
 pub struct Frame {
-    sample: Sample<Ipc, [u8], FrameHeader>,
+    sample: Sample<Ipc, [u8], FrameUserHeader>,
 }
 
 impl Frame {
     /// The frame header.
     pub fn header(&self) -> &FrameHeader {
-        self.sample.user_header()
+        &self.sample.user_header().frame
+    }
+
+    /// Who published the frame.
+    pub fn origin(&self) -> &SampleOrigin {
+        &self.sample.user_header().origin
     }
 
     /// The pixels.
@@ -549,7 +610,8 @@ impl Frame {
 }
 
 impl FrameSubscriber {
-    /// The newest queued frame, if any (older ones are released).
+    /// The newest queued frame of the run's own camera, if any (older ones are released;
+    /// frames without the run's token are dropped and counted).
     pub fn latest(&self) -> Result<Option<Frame>, IpcError> {
         let mut last = None;
         while let Some(sample) = self
@@ -557,9 +619,19 @@ impl FrameSubscriber {
             .receive()
             .map_err(|e| IpcError::port(&self.topic, "receive", e))?
         {
-            last = Some(Frame { sample });
+            if self
+                .admission
+                .admit(&self.topic, &sample.user_header().origin)
+            {
+                last = Some(Frame { sample });
+            }
         }
         Ok(last)
+    }
+
+    /// Frames dropped so far because they did not carry the run's token.
+    pub fn rejected(&self) -> u64 {
+        self.admission.rejected()
     }
 
     /// The topic name.

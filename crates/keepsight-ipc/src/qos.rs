@@ -23,7 +23,9 @@ pub struct TopicQos {
 }
 
 /// The settings of `topic`. Frames keep only the latest (buffer 1, no history);
-/// `control/command` admits one publisher.
+/// `control/command` admits the run's controller and one spare publisher slot, so that a
+/// process outside the run holding a slot cannot lock a restarting controller out (its
+/// commands are dropped by every subscriber: they lack the run's token).
 pub fn qos_for(topic: &str) -> TopicQos {
     // Small messages: a deep queue, so an observer such as the recorder loses nothing even
     // when a lockstep run produces thousands of frames per second and the observer is
@@ -48,7 +50,7 @@ pub fn qos_for(topic: &str) -> TopicQos {
             max_nodes: 8,
         },
         topics::CONTROL_COMMAND => TopicQos {
-            max_publishers: 1,
+            max_publishers: 2,
             ..small
         },
         _ => small,

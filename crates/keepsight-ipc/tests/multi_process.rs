@@ -175,21 +175,26 @@ fn mismatched_layout_is_refused_with_the_topic_named() {
 }
 
 #[test]
-fn second_command_publisher_is_refused() {
+fn a_third_command_publisher_is_refused() {
+    // One slot for the controller, one spare (a stray process in it cannot lock a
+    // restarting controller out), no third.
     let s = Scratch::new("sp");
-    let (first, _r) = s.start_ready(&[
+    let linger = [
         "publish",
         topics::CONTROL_COMMAND,
         "--count",
         "1",
         "--linger-ms",
         "3000",
-    ]);
+    ];
+    let (first, _r) = s.start_ready(&linger);
+    let (second, _r2) = s.start_ready(&linger);
     let out = s.run(&["publish", topics::CONTROL_COMMAND, "--count", "1"]);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(3), "{stderr}");
     assert!(stderr.contains("admits exactly one publisher"), "{stderr}");
     assert!(first.wait_with_output().unwrap().status.success());
+    assert!(second.wait_with_output().unwrap().status.success());
     s.assert_clean_after_exit();
 }
 

@@ -67,6 +67,38 @@ impl FrameHeader {
     }
 }
 
+/// Who published a sample: the iceoryx2 *user header* of every keepsight pub-sub sample,
+/// stamped by the publishing port in `keepsight-ipc` (service code never sees it).
+///
+/// `run_token` is the run's secret (random, handed by the supervisor to its children);
+/// subscribers drop samples whose token differs from their own. `incarnation` numbers the
+/// publishing process among the (re)starts of its service in the run (0 for the first start,
+/// +1 per restart), so `(incarnation, seq)` identifies a message across restarts although a
+/// restarted process numbers its messages from 0 again.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ZeroCopySend)]
+#[repr(C)]
+#[type_name("keepsight::SampleOrigin_v1")]
+pub struct SampleOrigin {
+    /// The run's secret, 128 bits; all zero outside a supervised run.
+    pub run_token: [u64; 2],
+    /// Start number of the publishing process within its service (0, 1, 2, ...).
+    pub incarnation: u32,
+    /// Process id of the publisher (diagnostics only).
+    pub pid: u32,
+}
+
+/// The user header of `camera/frame` samples as it lies in shared memory: the sample's
+/// [`SampleOrigin`] followed by the [`FrameHeader`] the camera fills in.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[repr(C)]
+#[type_name("keepsight::FrameUserHeader_v1")]
+pub struct FrameUserHeader {
+    /// Who published the frame.
+    pub origin: SampleOrigin,
+    /// The frame's own header.
+    pub frame: FrameHeader,
+}
+
 /// Pose of the robot estimated from one frame, published on `vision/pose`.
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
 #[repr(C)]
@@ -205,6 +237,8 @@ mod tests {
                 <VelocityCommand as ZeroCopySend>::type_name(),
                 <PlantState as ZeroCopySend>::type_name(),
                 <ControlStatus as ZeroCopySend>::type_name(),
+                <SampleOrigin as ZeroCopySend>::type_name(),
+                <FrameUserHeader as ZeroCopySend>::type_name(),
             ]
         };
         let mut seen = std::collections::HashSet::new();

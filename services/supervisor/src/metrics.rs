@@ -29,12 +29,35 @@ impl ConvergenceThresholds {
     }
 }
 
+/// The plant's true state at the end of a run, which `converged` is judged on.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FinalState {
+    /// True final pose.
+    pub pose: Pose2,
+    /// The robot stands still (actual linear and angular velocity zero).
+    pub at_rest: bool,
+}
+
+impl FinalState {
+    /// The final state a trajectory row describes.
+    pub fn of_row(row: &TrajectoryRow) -> Self {
+        FinalState {
+            pose: Pose2 {
+                x_m: row.x,
+                y_m: row.y,
+                psi_rad: row.psi,
+            },
+            at_rest: row.v == 0.0 && row.omega == 0.0,
+        }
+    }
+}
+
 /// Metrics of one run; serializes to the `summary.json` fields DESIGN.md fixes (the runner
 /// adds `wall_time_s` and fault fields).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct RunMetrics {
-    /// The controller reported the goal reached and the true final pose is within the
-    /// [`ConvergenceThresholds`].
+    /// The true final pose is within the [`ConvergenceThresholds`] and the controller
+    /// reported the goal reached (for `run`: or the robot stands there at rest).
     pub converged: bool,
     /// The controller reported the goal reached (mode `done`).
     pub goal_reached: bool,
@@ -64,9 +87,28 @@ pub struct RunMetrics {
     pub mode_sequence: Vec<ControlMode>,
 }
 
-/// Computes the metrics of `rows` against `goal`.
+/// Computes the metrics of `rows` against `goal`, judging convergence on the last row (an
+/// in-process simulation, whose rows are the plant's every state).
 pub fn evaluate(
     rows: &[TrajectoryRow],
+    goal: &Pose2,
+    goal_reached: bool,
+    thresholds: &ConvergenceThresholds,
+) -> RunMetrics {
+    let final_state = rows.last().map(FinalState::of_row);
+    let mut m = evaluate_final(rows, final_state.as_ref(), goal, goal_reached, thresholds);
+    // Without a separate plant, "at rest" alone does not count (unchanged sweep semantics).
+    m.converged &= goal_reached;
+    m
+}
+
+/// Computes the metrics of `rows` against `goal`, with the final errors and `converged`
+/// taken from the plant's true `final_state` (not from the recorded rows, which may end
+/// earlier): converged when the final pose is within `thresholds` and the controller
+/// reported the goal reached or the robot is at rest there.
+pub fn evaluate_final(
+    rows: &[TrajectoryRow],
+    final_state: Option<&FinalState>,
     goal: &Pose2,
     goal_reached: bool,
     thresholds: &ConvergenceThresholds,
@@ -87,16 +129,21 @@ pub fn evaluate(
     let last = rows.last().copied();
     let goal_r = goal.x_m.hypot(goal.y_m);
     let goal_theta = goal.y_m.atan2(goal.x_m);
-    let (pos, head, rad, th) = last.map_or((f64::INFINITY, 180.0, f64::INFINITY, 180.0), |l| {
-        (
-            (l.x - goal.x_m).hypot(l.y - goal.y_m),
-            wrap_angle(l.psi - goal.psi_rad).abs().to_degrees(),
-            (l.r - goal_r).abs(),
-            wrap_angle(l.theta - goal_theta).abs().to_degrees(),
-        )
-    });
+    let (pos, head, rad, th) =
+        final_state.map_or((f64::INFINITY, 180.0, f64::INFINITY, 180.0), |f| {
+            let p = &f.pose;
+            (
+                (p.x_m - goal.x_m).hypot(p.y_m - goal.y_m),
+                wrap_angle(p.psi_rad - goal.psi_rad).abs().to_degrees(),
+                (p.x_m.hypot(p.y_m) - goal_r).abs(),
+                wrap_angle(p.y_m.atan2(p.x_m) - goal_theta)
+                    .abs()
+                    .to_degrees(),
+            )
+        });
+    let settled = goal_reached || final_state.is_some_and(|f| f.at_rest);
     RunMetrics {
-        converged: goal_reached && pos <= thresholds.position_m && head <= thresholds.heading_deg,
+        converged: settled && pos <= thresholds.position_m && head <= thresholds.heading_deg,
         goal_reached,
         final_position_error_m: pos,
         final_heading_error_deg: head,
@@ -183,5 +230,39 @@ mod tests {
         let far = evaluate(&rows[..3], &goal, true, &th);
         assert!(!far.converged && (far.final_position_error_m - 0.3).abs() < 1e-12);
         assert!(!evaluate(&rows, &goal, false, &th).converged);
+    }
+
+    #[test]
+    fn convergence_follows_the_plant_not_the_record() {
+        use ControlMode::*;
+        let goal = Pose2 {
+            x_m: -1.2,
+            y_m: 0.0,
+            psi_rad: 0.0,
+        };
+        let th = ConvergenceThresholds {
+            position_m: 0.01,
+            heading_deg: 1.0,
+        };
+        // A record cut short far from the goal while the plant stands at the goal.
+        let rows = [row(0.0, -2.0, 0.1, Search, true)];
+        let at_goal = FinalState {
+            pose: goal,
+            at_rest: true,
+        };
+        let m = evaluate_final(&rows, Some(&at_goal), &goal, true, &th);
+        assert!(m.converged && m.final_position_error_m < 1e-12, "{m:?}");
+        assert!(evaluate_final(&rows, Some(&at_goal), &goal, false, &th).converged);
+        let moving = FinalState {
+            at_rest: false,
+            ..at_goal
+        };
+        assert!(!evaluate_final(&rows, Some(&moving), &goal, false, &th).converged);
+        let away = FinalState {
+            pose: Pose2 { x_m: -1.5, ..goal },
+            at_rest: true,
+        };
+        assert!(!evaluate_final(&rows, Some(&away), &goal, true, &th).converged);
+        assert!(!evaluate_final(&rows, None, &goal, true, &th).converged);
     }
 }

@@ -103,7 +103,11 @@ impl PipelineLatency {
 /// frame a command was computed from, so tails can be traced to the frames that caused them.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct FrameLatency {
-    /// Camera sequence number of the frame.
+    /// Camera incarnation of the frame: 0 until the first camera restart, +1 at each one
+    /// (a restarted camera numbers its frames from 0 again); `(frame_epoch, frame_seq)`
+    /// identifies a frame within the run.
+    pub frame_epoch: u32,
+    /// Camera sequence number of the frame (within its epoch).
     pub frame_seq: u64,
     /// Capture time, seconds after the run's first plant state.
     pub capture_s: f64,
@@ -125,6 +129,7 @@ pub fn write_latency_csv<W: std::io::Write>(out: W, rows: &[FrameLatency]) -> cs
     }
     if rows.is_empty() {
         w.write_record([
+            "frame_epoch",
             "frame_seq",
             "capture_s",
             "capture_to_pose_ms",
@@ -158,6 +163,7 @@ mod tests {
     #[test]
     fn latency_csv_has_one_row_per_frame_under_its_header() {
         let row = FrameLatency {
+            frame_epoch: 1,
             frame_seq: 7,
             capture_s: 0.25,
             capture_to_pose_ms: 0.5,
@@ -172,8 +178,8 @@ mod tests {
         assert_eq!(
             lines,
             [
-                "frame_seq,capture_s,capture_to_pose_ms,pose_to_command_ms,capture_to_command_ms,pose_valid",
-                "7,0.25,0.5,0.125,0.625,true"
+                "frame_epoch,frame_seq,capture_s,capture_to_pose_ms,pose_to_command_ms,capture_to_command_ms,pose_valid",
+                "1,7,0.25,0.5,0.125,0.625,true"
             ]
         );
         let mut empty = Vec::new();

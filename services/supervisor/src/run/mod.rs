@@ -11,7 +11,7 @@ pub mod report;
 pub mod restart;
 pub mod services;
 
-use crate::metrics::{ConvergenceThresholds, evaluate};
+use crate::metrics::{ConvergenceThresholds, FinalState, evaluate_final};
 use crate::tuning::cpu_latency::CpuLatencyLimit;
 use fault::FaultSpec;
 use keepsight_config::{Config, ConfigError};
@@ -180,7 +180,14 @@ fn supervise(
     wall_start: Instant,
 ) -> Result<Summary, RunError> {
     let failed = |e: keepsight_ipc::IpcError| RunError::Failed(e.to_string());
-    let me = Participant::join(ns, "supervisor").map_err(failed)?;
+    // The run's secret: only processes started with it may publish into the run.
+    let token = keepsight_ipc::RunToken::generate()
+        .map_err(|e| RunError::Failed(format!("cannot create the run token: {e}")))?;
+    let credentials = keepsight_ipc::Credentials {
+        token,
+        incarnation: 0,
+    };
+    let me = Participant::join_with(ns, "supervisor", credentials).map_err(failed)?;
     let states: Subscriber<PlantState> = me.subscriber(topics::PLANT_STATE).map_err(failed)?;
     let commands: Subscriber<VelocityCommand> =
         me.subscriber(topics::CONTROL_COMMAND).map_err(failed)?;
@@ -225,7 +232,10 @@ fn supervise(
                 program,
                 args: args.clone(),
                 log: logs.join(format!("{}.log", kind.name())),
-                env: vec![(keepsight_ipc::RUN_ID_ENV.into(), ns.run_id().to_owned())],
+                env: vec![
+                    (keepsight_ipc::RUN_ID_ENV.into(), ns.run_id().to_owned()),
+                    (keepsight_ipc::RUN_TOKEN_ENV.into(), token.to_hex()),
+                ],
                 fifo_priority,
             },
             child: None,
@@ -285,10 +295,10 @@ fn supervise(
                 });
             }
             Wake::Data(1) => {
-                let _ = commands.drain(|c| recorder.on_command(c));
+                let _ = commands.drain_with_origin(|c, o| recorder.on_command(c, o));
             }
             Wake::Data(2) => {
-                let _ = poses.drain(|p| recorder.on_pose(p));
+                let _ = poses.drain_with_origin(|p, o| recorder.on_pose(p, o));
             }
             Wake::Data(_) => {
                 let _ = status.drain(|s| recorder.on_status(s));
@@ -352,9 +362,16 @@ fn supervise(
     stop_all(&mut services);
     // Pick up what arrived while stopping.
     let _ = states.drain(|s| recorder.on_state(s));
-    let _ = commands.drain(|c| recorder.on_command(c));
-    let _ = poses.drain(|p| recorder.on_pose(p));
+    let _ = commands.drain_with_origin(|c, o| recorder.on_command(c, o));
+    let _ = poses.drain_with_origin(|p, o| recorder.on_pose(p, o));
     let _ = status.drain(|s| recorder.on_status(s));
+    recorder.note_rejected(states.topic(), states.rejected());
+    recorder.note_rejected(commands.topic(), commands.rejected());
+    recorder.note_rejected(poses.topic(), poses.rejected());
+    recorder.note_rejected(status.topic(), status.rejected());
+    if !recorder.foreign_samples_rejected.is_empty() {
+        tracing::warn!(rejected = ?recorder.foreign_samples_rejected, "samples from processes outside the run were dropped");
+    }
 
     if recorder.gaps != recorder::Gaps::default() {
         tracing::warn!(gaps = ?recorder.gaps, "sequence gaps in the recorded topics");
@@ -375,8 +392,16 @@ fn supervise(
         rows.truncate(over);
     }
     let goal_reached = recorder.status.is_some_and(|s| s.goal_reached);
-    let metrics = evaluate(
+    // Judged on the plant's true final state, not on the recorded rows.
+    let final_state = recorder
+        .final_state(config.scenario.time_limit_s)
+        .map(|s| FinalState {
+            pose: s.pose,
+            at_rest: s.v_mps == 0.0 && s.omega_radps == 0.0,
+        });
+    let metrics = evaluate_final(
         &rows,
+        final_state.as_ref(),
         &config.scenario.goal.to_pose(),
         goal_reached,
         &ConvergenceThresholds::for_config(config),
@@ -436,6 +461,7 @@ fn start_service(
 ) -> Result<(), RunError> {
     let marker = keepsight_runtime::ready_file(ns, s.kind.name());
     let _ = std::fs::remove_file(&marker);
+    next_incarnation(&mut s.launch.env);
     let mut child = process::spawn(&s.launch).map_err(|e| {
         RunError::Failed(format!(
             "cannot start {} ({}): {e}",
@@ -470,6 +496,16 @@ fn start_service(
     tracing::info!(service = s.kind.name(), pid = child.id(), "started");
     s.child = Some(child);
     Ok(())
+}
+
+/// Sets the service's [`keepsight_ipc::INCARNATION_ENV`] for its next start: 0 for the first,
+/// one more than the previous start's for each restart.
+fn next_incarnation(env: &mut Vec<(String, String)>) {
+    let key = keepsight_ipc::INCARNATION_ENV;
+    match env.iter_mut().find(|(k, _)| k == key) {
+        Some((_, v)) => *v = (v.parse::<u32>().unwrap_or(0) + 1).to_string(),
+        None => env.push((key.to_owned(), "0".to_owned())),
+    }
 }
 
 fn last_log_line(path: &std::path::Path) -> String {

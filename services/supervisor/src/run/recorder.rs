@@ -2,15 +2,27 @@
 //! poses and controller status, plus latency. Rows are assembled at the end, so the mode of
 //! each row comes from the command the plant was actually applying (deterministic in
 //! lockstep regardless of the order messages arrived in).
+//!
+//! Every message is keyed by an identity that survives restarts: a restarted controller or
+//! camera numbers its messages from 0 again, so a sequence number alone would join a state
+//! to a command (or a command to a pose) of another incarnation. A command is identified by
+//! `(seq, publish_time_ns)` and a frame by `(frame_seq, capture_time_ns)`: the plant copies
+//! both fields of the command it applies into its state, and CLOCK_MONOTONIC stamps never
+//! repeat across the incarnations of a service (they run one after the other).
 
 use crate::run::latency::{FrameLatency, PipelineLatency};
 use crate::trajectory::TrajectoryRow;
 use keepsight_config::{Config, Timing};
 use keepsight_geometry::{LedProjection, Polar, wrap_angle};
 use keepsight_msgs::{
-    ControlMode, ControlStatus, Direction, PlantState, PoseEstimate, VelocityCommand,
+    ControlMode, ControlStatus, Direction, PlantState, PoseEstimate, SampleOrigin, VelocityCommand,
 };
-use std::collections::HashMap;
+use std::collections::{BTreeMap, HashMap, HashSet};
+
+/// Identity of a command across controller restarts: `(seq, publish_time_ns)`.
+type CommandKey = (u64, u64);
+/// Identity of a frame across camera restarts: `(frame_seq, capture_time_ns)`.
+type FrameKey = (u64, u64);
 
 /// Everything recorded during a run.
 #[derive(Debug, Default)]
@@ -18,8 +30,8 @@ pub struct Recorder {
     realtime: bool,
     period_ns: u64,
     states: Vec<PlantState>,
-    commands: HashMap<u64, VelocityCommand>,
-    poses: HashMap<u64, PoseEstimate>,
+    commands: HashMap<CommandKey, VelocityCommand>,
+    poses: HashMap<FrameKey, PoseEstimate>,
     /// Newest controller status.
     pub status: Option<ControlStatus>,
     /// Newest plant state (also between recorded rows).
@@ -37,9 +49,14 @@ pub struct Recorder {
     /// Missed `supervisor.topic_deadline_ms` deadlines of plant/state, control/command,
     /// vision/pose and control/status.
     pub deadline_misses: [u64; 4],
+    /// Samples the supervisor's subscribers dropped because they did not carry the run's
+    /// token, per topic (a process outside the run publishing into it).
+    pub foreign_samples_rejected: BTreeMap<String, u64>,
     last_state_seq: Option<u64>,
     last_command_seq: Option<u64>,
     last_pose_frame: Option<u64>,
+    command_incarnation: Option<u32>,
+    pose_incarnation: Option<u32>,
 }
 
 /// Messages missing from a topic's sequence numbers, as the recorder saw them.
@@ -119,10 +136,15 @@ impl Recorder {
         }
     }
 
-    /// Records a command.
-    pub fn on_command(&mut self, c: &VelocityCommand) {
+    /// Records a command published by `origin` (a new controller incarnation starts its
+    /// sequence afresh: not a gap).
+    pub fn on_command(&mut self, c: &VelocityCommand, origin: &SampleOrigin) {
         self.commands_received += 1;
-        self.commands.insert(c.seq, *c);
+        self.commands.insert((c.seq, c.publish_time_ns), *c);
+        if self.command_incarnation != Some(origin.incarnation) {
+            self.command_incarnation = Some(origin.incarnation);
+            self.last_command_seq = None;
+        }
         track_gap(&mut self.last_command_seq, c.seq, &mut self.gaps.commands);
         if c.source_frame_seq == u64::MAX {
             return; // a hold without a fresh pose: not a pipeline latency
@@ -137,9 +159,13 @@ impl Recorder {
         }
     }
 
-    /// Records a pose.
-    pub fn on_pose(&mut self, p: &PoseEstimate) {
+    /// Records a pose published by `origin`.
+    pub fn on_pose(&mut self, p: &PoseEstimate, origin: &SampleOrigin) {
         self.poses_received += 1;
+        if self.pose_incarnation != Some(origin.incarnation) {
+            self.pose_incarnation = Some(origin.incarnation);
+            self.last_pose_frame = None;
+        }
         track_gap(
             &mut self.last_pose_frame,
             p.frame_seq,
@@ -150,7 +176,25 @@ impl Recorder {
                 .capture_to_pose
                 .record_between(p.capture_time_ns, p.publish_time_ns);
         }
-        self.poses.insert(p.frame_seq, *p);
+        self.poses.insert((p.frame_seq, p.capture_time_ns), *p);
+    }
+
+    /// Notes `count` samples of `topic` dropped for lacking the run's token.
+    pub fn note_rejected(&mut self, topic: &str, count: u64) {
+        if count > 0 {
+            self.foreign_samples_rejected
+                .insert(topic.to_owned(), count);
+        }
+    }
+
+    /// The plant's true final state within the scenario time limit: the newest state the
+    /// plant published at or before `time_limit_s` (every state counts here, also those
+    /// between recorded rows in realtime).
+    pub fn final_state(&self, time_limit_s: f64) -> Option<PlantState> {
+        let within = |s: &PlantState| self.scenario_s_of(s.time_ns) <= time_limit_s;
+        self.latest_state
+            .filter(within)
+            .or_else(|| self.states.iter().rev().copied().find(within))
     }
 
     /// Records a controller status.
@@ -158,21 +202,34 @@ impl Recorder {
         self.status = Some(*s);
     }
 
-    /// Per-frame latency of every command computed from a fresh pose, in frame order
-    /// (realtime runs only: lockstep capture stamps are not on the wall clock's timeline).
+    /// Per-frame latency of every frame a command was computed from, once per frame (the
+    /// first command computed from it), in capture order, each with its
+    /// [`FrameLatency::frame_epoch`] (realtime runs only: lockstep capture stamps are not on
+    /// the wall clock's timeline).
     pub fn frame_latencies(&self) -> Vec<FrameLatency> {
         if !self.realtime {
             return Vec::new();
         }
         let t0 = self.first_time_ns.unwrap_or(0);
         let ms = |from: u64, to: u64| to.saturating_sub(from) as f64 * 1e-6;
-        let mut rows: Vec<FrameLatency> = self
+        let mut commands: Vec<&VelocityCommand> = self
             .commands
             .values()
             .filter(|c| c.source_frame_seq != u64::MAX)
+            .collect();
+        // A restarted controller may compute a second command from the last pose it finds;
+        // the frame's trip is the first one.
+        commands.sort_by_key(|c| (c.publish_time_ns, c.seq));
+        let mut seen = HashSet::new();
+        let mut rows: Vec<FrameLatency> = commands
+            .into_iter()
+            .filter(|c| seen.insert((c.source_frame_seq, c.source_capture_time_ns)))
             .filter_map(|c| {
-                let p = self.poses.get(&c.source_frame_seq)?;
+                let p = self
+                    .poses
+                    .get(&(c.source_frame_seq, c.source_capture_time_ns))?;
                 Some(FrameLatency {
+                    frame_epoch: 0,
                     frame_seq: c.source_frame_seq,
                     capture_s: p.capture_time_ns.saturating_sub(t0) as f64 * 1e-9,
                     capture_to_pose_ms: ms(p.capture_time_ns, p.publish_time_ns),
@@ -183,6 +240,7 @@ impl Recorder {
             })
             .collect();
         rows.sort_by(|a, b| a.capture_s.total_cmp(&b.capture_s));
+        number_frame_epochs(&mut rows);
         rows
     }
 
@@ -203,10 +261,14 @@ impl Recorder {
             .iter()
             .map(|s| {
                 let polar = Polar::of(&s.pose);
-                let cmd = self.commands.get(&s.applied_command_seq);
+                let cmd = self
+                    .commands
+                    .get(&(s.applied_command_seq, s.applied_command_publish_time_ns));
                 // The measurement behind the applied command (always recorded before the
                 // state that applies it, so the row does not depend on arrival timing).
-                let pose = self.poses.get(&s.applied_source_frame_seq);
+                let pose = self
+                    .poses
+                    .get(&(s.applied_source_frame_seq, s.applied_source_capture_time_ns));
                 let in_view = LedProjection::of(&intrinsics, &landmark, &s.pose).all_in_image;
                 let measured =
                     |f: fn(&PoseEstimate) -> f64| pose.filter(|p| p.valid).map_or(f64::NAN, f);
@@ -236,5 +298,142 @@ impl Recorder {
                 }
             })
             .collect()
+    }
+}
+
+/// Numbers the camera's incarnations in `rows` (sorted by capture time): one camera process
+/// numbers its frames upwards from 0, so wherever `frame_seq` does not increase, a restarted
+/// camera took over and the epoch goes up by one. `(frame_epoch, frame_seq)` then identifies
+/// each frame of the run.
+pub fn number_frame_epochs(rows: &mut [FrameLatency]) {
+    let mut epoch = 0;
+    let mut last_seq: Option<u64> = None;
+    for r in rows.iter_mut() {
+        if last_seq.is_some_and(|prev| r.frame_seq <= prev) {
+            epoch += 1;
+        }
+        last_seq = Some(r.frame_seq);
+        r.frame_epoch = epoch;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn origin(incarnation: u32) -> SampleOrigin {
+        SampleOrigin {
+            incarnation,
+            ..SampleOrigin::default()
+        }
+    }
+
+    fn realtime() -> Recorder {
+        Recorder {
+            realtime: true,
+            period_ns: 10_000_000,
+            ..Recorder::default()
+        }
+    }
+
+    fn command(seq: u64, frame: u64, capture_ns: u64, publish_ns: u64) -> VelocityCommand {
+        VelocityCommand {
+            seq,
+            source_frame_seq: frame,
+            source_capture_time_ns: capture_ns,
+            source_pose_time_ns: capture_ns + 1_000,
+            publish_time_ns: publish_ns,
+            mode: ControlMode::DriveOut,
+            ..VelocityCommand::default()
+        }
+    }
+
+    fn pose(frame: u64, capture_ns: u64) -> PoseEstimate {
+        PoseEstimate {
+            frame_seq: frame,
+            capture_time_ns: capture_ns,
+            publish_time_ns: capture_ns + 1_000,
+            valid: true,
+            ..PoseEstimate::default()
+        }
+    }
+
+    #[test]
+    fn a_restarted_camera_gives_unique_frame_identities() {
+        let mut r = realtime();
+        // Camera incarnation 0: frames 0..3; incarnation 1 starts at 0 again, later.
+        for (i, (frame, capture)) in [(0, 100), (1, 200), (2, 300), (0, 900), (1, 1000)]
+            .into_iter()
+            .enumerate()
+        {
+            r.on_pose(&pose(frame, capture), &origin(0));
+            r.on_command(
+                &command(i as u64, frame, capture, capture + 5_000),
+                &origin(0),
+            );
+        }
+        let rows = r.frame_latencies();
+        assert_eq!(rows.len(), 5);
+        let ids: HashSet<(u32, u64)> = rows.iter().map(|l| (l.frame_epoch, l.frame_seq)).collect();
+        assert_eq!(ids.len(), 5, "{rows:?}");
+        assert_eq!(
+            rows.iter().map(|l| l.frame_epoch).collect::<Vec<_>>(),
+            [0, 0, 0, 1, 1]
+        );
+    }
+
+    #[test]
+    fn a_frame_used_by_two_controller_incarnations_appears_once() {
+        let mut r = realtime();
+        r.on_pose(&pose(7, 100), &origin(0));
+        r.on_command(&command(40, 7, 100, 5_000), &origin(0));
+        // The restarted controller numbers from 0 and recomputes from the same pose.
+        r.on_command(&command(0, 7, 100, 90_000), &origin(1));
+        let rows = r.frame_latencies();
+        assert_eq!(rows.len(), 1);
+        assert!(
+            (rows[0].pose_to_command_ms - 0.0039).abs() < 1e-9,
+            "{rows:?}"
+        );
+        assert_eq!(r.gaps.commands, 0);
+    }
+
+    #[test]
+    fn states_join_the_command_of_their_own_controller_incarnation() {
+        let config = Config::default();
+        let mut r = Recorder::new(&config);
+        let mut first = command(5, 5, 50, 1_000);
+        first.mode = ControlMode::DriveOut;
+        let mut second = command(5, 9, 90, 2_000);
+        second.mode = ControlMode::Done;
+        r.on_command(&first, &origin(0));
+        r.on_command(&second, &origin(1));
+        let state = |seq: u64, c: &VelocityCommand| PlantState {
+            seq,
+            time_ns: seq * 10,
+            applied_command_seq: c.seq,
+            applied_command_publish_time_ns: c.publish_time_ns,
+            applied_source_frame_seq: c.source_frame_seq,
+            applied_source_capture_time_ns: c.source_capture_time_ns,
+            ..PlantState::default()
+        };
+        r.on_state(&state(6, &first));
+        r.on_state(&state(10, &second));
+        let modes: Vec<ControlMode> = r.rows(&config).iter().map(|row| row.mode).collect();
+        assert_eq!(modes, [ControlMode::DriveOut, ControlMode::Done]);
+    }
+
+    #[test]
+    fn the_final_state_is_the_newest_within_the_time_limit() {
+        let mut r = Recorder::new(&Config::default());
+        for k in 0..5u64 {
+            r.on_state(&PlantState {
+                seq: k,
+                time_ns: k * 1_000_000_000,
+                ..PlantState::default()
+            });
+        }
+        assert_eq!(r.final_state(10.0).map(|s| s.seq), Some(4));
+        assert_eq!(r.final_state(2.5).map(|s| s.seq), Some(2));
     }
 }

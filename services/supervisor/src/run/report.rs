@@ -71,6 +71,9 @@ pub struct Summary {
     pub cpu_percent_by_service: BTreeMap<String, f64>,
     /// The latency tuning in force during the run (what was asked for and permitted).
     pub tuning: AppliedTuning,
+    /// Samples dropped per topic because they did not carry the run's token (a process
+    /// outside the run published into it); empty when there were none.
+    pub foreign_samples_rejected: BTreeMap<String, u64>,
 }
 
 /// Latency tuning a run applied: `None` where not requested or not permitted.
@@ -128,6 +131,7 @@ impl Summary {
             cpu_percent_by_service,
             tuning: AppliedTuning::default(),
             gaps: recorder.gaps,
+            foreign_samples_rejected: recorder.foreign_samples_rejected.clone(),
             topic_deadline_misses: [
                 keepsight_msgs::topics::PLANT_STATE,
                 keepsight_msgs::topics::CONTROL_COMMAND,
