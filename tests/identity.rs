@@ -196,7 +196,7 @@ fn a_stray_publisher_neither_enters_the_record_nor_drives_the_robot() {
     // The controller is killed 3 s in and stays away 1.5 s: the plant must stop the robot on
     // its watchdog although the stray keeps publishing commands (the probe's pattern has
     // v = 7 000 m/s) and fake states (x = 7 000 m).
-    let mut supervisor = sb
+    let supervisor = sb
         .keepsight()
         .args(["run", PAPER, "--out"])
         .arg(&out)
