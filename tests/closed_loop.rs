@@ -98,10 +98,17 @@ fn short_scenario_converges_in_realtime() {
     let csv = run
         .file("latency.csv")
         .expect("latency.csv in a realtime run");
+    let e2e_col = csv
+        .lines()
+        .next()
+        .unwrap()
+        .split(',')
+        .position(|h| h == "capture_to_command_ms")
+        .expect("capture_to_command_ms column");
     let e2e_ms: Vec<f64> = csv
         .lines()
         .skip(1)
-        .map(|l| l.split(',').nth(4).unwrap().parse().unwrap())
+        .map(|l| l.split(',').nth(e2e_col).unwrap().parse().unwrap())
         .collect();
     assert_eq!(
         e2e_ms.len() as u64,
