@@ -470,7 +470,7 @@ fn footprint(ns: &RunNamespace, me: &Participant) -> Result<(), Box<dyn std::err
         topics::CAMERA_FRAME,
         format!(
             "{frame} B frame + {} B header",
-            core::mem::size_of::<FrameHeader>()
+            core::mem::size_of::<keepsight_msgs::FrameUserHeader>()
         ),
         &|| {
             Ok(Box::new((
