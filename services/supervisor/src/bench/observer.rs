@@ -162,10 +162,12 @@ pub enum ObserveError {
     Ipc(#[from] keepsight_ipc::IpcError),
 }
 
-/// Waits for the (only) run namespace under `base`, then counts frames for `window` from
+/// Waits for the (only) run namespace under `base`, joins it with the run's `credentials`
+/// (the token handed to its `keepsight run`), then counts frames for `window` from
 /// the first frame seen (or until `stop` is set).
 pub fn observe(
     base: &Path,
+    credentials: keepsight_ipc::Credentials,
     window: Duration,
     stop: &AtomicBool,
 ) -> Result<Observation, ObserveError> {
@@ -185,7 +187,7 @@ pub fn observe(
         std::thread::sleep(Duration::from_millis(5));
     };
     let ns = RunNamespace::with_base(&run_id, base)?;
-    let me = Participant::join(&ns, "bench-observer")?;
+    let me = Participant::join_with(&ns, "bench-observer", credentials)?;
     let frames = me.frame_subscriber(topics::CAMERA_FRAME)?;
     let poses: Subscriber<PoseEstimate> = me.subscriber(topics::VISION_POSE)?;
     let commands: Subscriber<VelocityCommand> = me.subscriber(topics::CONTROL_COMMAND)?;

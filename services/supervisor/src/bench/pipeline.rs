@@ -202,7 +202,14 @@ pub fn run(
     if let Some(priority) = req.variant.rt_priority {
         set_fifo_on_exec(&mut cmd, priority);
     }
+    // The observer below watches the run from outside: it needs the run's token.
+    let token = keepsight_ipc::RunToken::generate().map_err(|e| fail(format!("run token: {e}")))?;
+    let credentials = keepsight_ipc::Credentials {
+        token,
+        incarnation: 0,
+    };
     cmd.env(keepsight_ipc::IPC_BASE_ENV, &req.ipc_base)
+        .env(keepsight_ipc::RUN_TOKEN_ENV, token.to_hex())
         .stdin(Stdio::null())
         .stdout(Stdio::from(log))
         .stderr(Stdio::from(log2));
@@ -210,7 +217,7 @@ pub fn run(
     let window = Duration::from_secs_f64((req.duration_s - 0.6).max(0.3));
     let started = Instant::now();
     let (status, counted) = std::thread::scope(|scope| {
-        let observer = scope.spawn(|| observer::observe(&req.ipc_base, window, &stop));
+        let observer = scope.spawn(|| observer::observe(&req.ipc_base, credentials, window, &stop));
         let status = wait_child(&mut cmd, req, started, progress);
         stop.store(true, Ordering::Relaxed);
         let counted = observer.join().expect("observer thread does not panic");

@@ -180,9 +180,16 @@ fn supervise(
     wall_start: Instant,
 ) -> Result<Summary, RunError> {
     let failed = |e: keepsight_ipc::IpcError| RunError::Failed(e.to_string());
-    // The run's secret: only processes started with it may publish into the run.
-    let token = keepsight_ipc::RunToken::generate()
-        .map_err(|e| RunError::Failed(format!("cannot create the run token: {e}")))?;
+    // The run's secret: only processes started with it may publish into the run. A caller
+    // that observes the run itself (the latency benchmark) may hand one in the environment.
+    let token = match keepsight_ipc::Credentials::from_env()
+        .map_err(failed)?
+        .token
+    {
+        given if !given.is_none() => given,
+        _ => keepsight_ipc::RunToken::generate()
+            .map_err(|e| RunError::Failed(format!("cannot create the run token: {e}")))?,
+    };
     let credentials = keepsight_ipc::Credentials {
         token,
         incarnation: 0,
