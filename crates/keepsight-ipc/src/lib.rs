@@ -9,6 +9,8 @@
 //!   returning on SIGINT/SIGTERM/SIGHUP and resuming after any other signal;
 //! - [`signals`]: which signals mean stop (and Ctrl-Z), latched per process;
 //! - [`heartbeat`]: the liveness beat every wait loop writes for the supervisor;
+//! - [`Credentials`]: the run token and incarnation stamped into every sample's
+//!   [`keepsight_msgs::SampleOrigin`] header; subscribers drop samples without the run's token;
 //! - [`qos_for`]: the per-topic shared-memory sizing every process shares.
 
 mod base_dir;
@@ -17,6 +19,7 @@ mod contract;
 mod error;
 pub mod heartbeat;
 mod namespace;
+mod origin;
 mod ports;
 mod qos;
 pub mod signals;
@@ -28,6 +31,7 @@ pub use clock::monotonic_ns;
 pub use contract::Contract;
 pub use error::IpcError;
 pub use namespace::{CleanupReport, NodeInfo, RUN_ID_ENV, RunNamespace, SHM_DIR};
+pub use origin::{Credentials, INCARNATION_ENV, RUN_TOKEN_ENV, RunToken, admits};
 pub use ports::{
     DATA_EVENT, Frame, FrameLoan, FramePublisher, FrameSubscriber, Ipc, PUBLISHER_DEAD_EVENT,
     Participant, Publisher, Subscriber, Wakeable,

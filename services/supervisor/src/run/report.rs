@@ -75,6 +75,9 @@ pub struct Summary {
     /// Realtime runs: frames due on the camera's schedule that were not captured, and why
     /// (`null` in lockstep, where every frame is rendered on demand).
     pub frames_missed: Option<crate::run::frames::MissedFrames>,
+    /// Samples dropped per topic because they did not carry the run's token (a process
+    /// outside the run published into it); empty when there were none.
+    pub foreign_samples_rejected: BTreeMap<String, u64>,
 }
 
 /// Latency tuning a run applied: `None` where not requested or not permitted.
@@ -133,6 +136,7 @@ impl Summary {
             tuning: AppliedTuning::default(),
             frames_missed: None,
             gaps: recorder.gaps,
+            foreign_samples_rejected: recorder.foreign_samples_rejected.clone(),
             topic_deadline_misses: [
                 keepsight_msgs::topics::PLANT_STATE,
                 keepsight_msgs::topics::CONTROL_COMMAND,
