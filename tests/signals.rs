@@ -183,8 +183,11 @@ fn sigstop_and_sigcont_of_the_supervisor_in_lockstep_keep_the_convergence_time()
     let run = spawn_run(&sb, "sigstop", &[SHORT_START]);
     let sup = run.child.id() as i32;
     wait_ready(&sb, "plant");
+    // Longer than the supervisor's 2048-deep queues last at lockstep speed (about 1.5 s):
+    // the plant must pause with it, or states are lost.
+    std::thread::sleep(Duration::from_millis(200));
     kill(sup, libc::SIGSTOP);
-    std::thread::sleep(Duration::from_millis(300));
+    std::thread::sleep(Duration::from_millis(3000));
     kill(sup, libc::SIGCONT);
     let (code, stderr, dir) = run.finish();
     assert_eq!(code, Some(0), "{stderr}");
@@ -195,6 +198,13 @@ fn sigstop_and_sigcont_of_the_supervisor_in_lockstep_keep_the_convergence_time()
         "converged at {t} s instead of {t_ref} s"
     );
     assert_eq!(s["stop_reason"], "goal-reached", "{s:#}");
+    assert_eq!(s["gaps"]["plant_states"], 0, "{s:#}");
+    assert_eq!(s["gaps"]["commands"], 0, "{s:#}");
+    assert_eq!(
+        std::fs::read_to_string(dir.join("trajectory.csv")).unwrap(),
+        reference.trajectory(),
+        "a stopped supervisor changed the lockstep trajectory"
+    );
     assert_clean(&sb);
 }
 

@@ -15,6 +15,8 @@
 //! }
 //! ```
 
+pub mod supervisor_state;
+
 use keepsight_config::{Config, ConfigError};
 use keepsight_ipc::{Participant, RunNamespace};
 use std::path::PathBuf;

@@ -21,6 +21,8 @@ use std::time::Duration;
 
 /// Wall time the lockstep plant waits for a frame's command before advancing without it.
 const LOCKSTEP_WAIT: Duration = Duration::from_millis(1000);
+/// How often a lockstep plant looks again whether its stopped supervisor continued.
+const SUPERVISOR_STOPPED_POLL: Duration = Duration::from_millis(5);
 /// Wake the realtime plant's listeners once per this many steps.
 const NOTIFY_EVERY_STEPS: u64 = 10;
 
@@ -105,6 +107,14 @@ fn lockstep(
         &[WaitInput::with_deadline(commands, LOCKSTEP_WAIT)],
         None,
         |wake| {
+            // Never run ahead of a stopped supervisor (SIGSTOP, a debugger): its queues
+            // would overflow and the record lose states (looked at every 16 steps, far
+            // within the queues). Lockstep time does not move
+            // meanwhile, so the result is the same however long the stop lasts.
+            while k % 16 == 0 && keepsight_runtime::supervisor_state::parent_stopped() {
+                keepsight_ipc::heartbeat::beat();
+                std::thread::sleep(SUPERVISOR_STOPPED_POLL);
+            }
             match wake {
                 Wake::Data(_) => {
                     let mut matching = None;

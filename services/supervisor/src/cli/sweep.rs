@@ -93,7 +93,7 @@ pub fn run(args: &SweepArgs) -> Result<ExitCode, CliError> {
     );
     if !failed.is_empty() {
         for e in &failed {
-            eoutln!("keepsight: {e}");
+            errln!("keepsight: {e}");
         }
         return Ok(ExitCode::from(1));
     }
