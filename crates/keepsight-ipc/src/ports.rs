@@ -130,8 +130,10 @@ impl Participant {
     }
 
     /// Like [`Participant::frame_publisher`], with caller-given delivery settings instead of
-    /// [`qos_for`]'s table: for topics outside the pipeline, e.g. the latency benchmark's
-    /// raw payload topic. Every process of the topic must pass the same `qos`.
+    /// [`qos_for`]'s table: for a node's own frame topics outside the pipeline (a second
+    /// camera, a replayed recording, a raw payload stream such as the latency benchmark's),
+    /// whose subscriber count, history or buffer differ from `camera/frame`'s. Every process
+    /// of the topic must pass the same `qos`.
     pub fn frame_publisher_with_qos(
         &self,
         topic: &str,
@@ -501,8 +503,10 @@ impl FrameLoan<'_> {
         self.sample.user_header_mut()
     }
 
-    /// Publishes the frame without waking the listeners; for subscribers that poll
-    /// (e.g. the benchmark's busy-polling mode). Returns the subscribers reached.
+    /// Publishes the frame without waking the listeners: for consumers that poll their
+    /// subscriber instead of waiting on its listener (a busy-polling or fixed-rate loop, e.g.
+    /// the benchmark's busy-polling mode), which saves the notification's system call per
+    /// frame. Returns the subscribers reached.
     pub fn send_quiet(self) -> Result<usize, IpcError> {
         self.sample
             .send()

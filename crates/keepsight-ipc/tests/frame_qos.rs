@@ -1,5 +1,5 @@
-//! Frame ports with caller-given delivery settings (used by `keepsight bench` for its raw
-//! payload topic) and quiet sends: in one process, real iceoryx2 shared memory.
+//! Frame ports with caller-given delivery settings (a node's own frame topic outside the
+//! pipeline's table) and quiet sends: in one process, real iceoryx2 shared memory.
 
 use keepsight_ipc::{IpcError, Participant, RunNamespace, TopicQos, qos_for};
 use keepsight_msgs::topics;

@@ -15,8 +15,11 @@
 //! }
 //! ```
 
+mod locate;
+
 use keepsight_config::{Config, ConfigError};
 use keepsight_ipc::{Participant, RunNamespace};
+pub use locate::locate_binary;
 use std::path::PathBuf;
 use std::process::ExitCode;
 

@@ -1,10 +1,10 @@
 //! keepsight's supervisor library: the in-process closed loop ([`sim`]) with pluggable
 //! measurement sources ([`sensor`]), run metrics ([`metrics`]), trajectories
-//! ([`trajectory`]), sweeps ([`sweep`]) and their plots ([`plot`]), the latency tuning a run
-//! or the bench may apply ([`tuning`]). The command line lives
-//! in the binary (`main.rs` and `cli/`, one module per subcommand).
+//! ([`trajectory`]), sweeps ([`sweep`]) and their map ([`plot`]), the run ([`run`]). The
+//! latency tuning a run may apply is the shared `keepsight-tuning` crate ([`tuning`]); the
+//! benchmark is its own crate and binary, `keepsight-bench`. The command line lives in the
+//! binary (`main.rs` and `cli/`, one module per subcommand).
 
-pub mod bench;
 pub mod metrics;
 pub mod plot;
 pub mod run;
@@ -12,8 +12,8 @@ pub mod sensor;
 pub mod sim;
 pub mod sweep;
 pub mod trajectory;
-pub mod tuning;
 
+pub use keepsight_tuning as tuning;
 pub use metrics::{ConvergenceThresholds, RunMetrics, evaluate, evaluate_run};
 pub use sensor::{GroundTruthSensor, Sensor, SensorUnavailable, sensor_for};
 pub use sim::{SimRun, simulate};

@@ -1,103 +1,40 @@
-//! `keepsight bench [--out DIR] [--quick]`: the latency benchmark (transport, pipeline,
-//! compute) and its hidden subscriber side `keepsight bench-peer`.
+//! `keepsight bench ARGS...`: the latency benchmark. It is its own crate and binary
+//! (`keepsight-bench`); this subcommand executes the `keepsight-bench` found next to
+//! `keepsight` (else on `PATH`) with the same arguments, under the program name
+//! `keepsight bench`, so its help, exit codes and outputs are the bench's own.
 
 use super::CliError;
 use clap::Args;
-use keepsight::bench::{self, BenchError, BenchOptions, transport::PeerSpec};
-use std::io::Write;
-use std::path::PathBuf;
+use std::ffi::OsString;
+use std::os::unix::process::CommandExt;
 use std::process::ExitCode;
 
-/// Arguments of `bench`.
+/// The bench's binary.
+pub const BENCH_BINARY: &str = "keepsight-bench";
+
+/// Arguments of `bench`, passed on unparsed (`keepsight bench --help` lists them).
 #[derive(Debug, Args)]
+#[command(disable_help_flag = true)]
 pub struct BenchArgs {
-    /// Output directory for bench.json, BENCH.md and latency.svg.
-    #[arg(long, default_value = "out/bench")]
-    pub out: PathBuf,
-    /// Fewer samples and 3 s pipeline runs: finishes in under a minute (numbers indicative).
-    #[arg(long)]
-    pub quick: bool,
-    /// Scenario config of the pipeline part (default: the built-in paper scenario).
-    #[arg(long)]
-    pub config: Option<PathBuf>,
-    /// Before each part, wait up to SECONDS for other load (e.g. builds) to settle.
-    #[arg(long, value_name = "SECONDS", default_value_t = 0.0)]
-    pub wait_quiet: f64,
+    /// Arguments of keepsight-bench (see `keepsight bench --help`).
+    #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+    pub args: Vec<OsString>,
 }
 
-/// Arguments of the hidden `bench-peer` (the subscriber process of a transport case).
-#[derive(Debug, Args)]
-pub struct BenchPeerArgs {
-    /// The case.
-    #[command(flatten)]
-    pub spec: PeerSpec,
-}
-
-/// Runs the bench; exit 0 when every measurement was taken (targets are reported, not
-/// enforced), 1 when some are missing.
+/// Replaces this process with `keepsight-bench ARGS...`; returns only when that fails.
 pub fn run(args: &BenchArgs) -> Result<ExitCode, CliError> {
-    if args.out.is_file() {
-        return Err(CliError::BadInput(format!(
-            "--out: {}: is a file, expected a directory",
-            args.out.display()
-        )));
-    }
-    keepsight_runtime::init_logging();
-    let exe = std::env::current_exe().map_err(|e| {
-        CliError::Failed(anyhow::anyhow!("cannot locate the keepsight binary: {e}"))
+    let program = keepsight_runtime::locate_binary(BENCH_BINARY).ok_or_else(|| {
+        CliError::Failed(anyhow::anyhow!(
+            "cannot find {BENCH_BINARY} next to keepsight or on PATH: build it \
+             (cargo build --release --workspace --bins)"
+        ))
     })?;
-    let command = std::iter::once("keepsight".to_owned())
-        .chain(std::env::args().skip(1))
-        .collect::<Vec<_>>()
-        .join(" ");
-    let opts = BenchOptions {
-        out_dir: args.out.clone(),
-        quick: args.quick,
-        config: args.config.clone(),
-        exe,
-        command,
-        wait_quiet: std::time::Duration::from_secs_f64(args.wait_quiet.max(0.0)),
-    };
-    let progress = |line: &str| {
-        let mut err = std::io::stderr().lock();
-        let _ = writeln!(err, "bench: {line}");
-    };
-    let result = bench::run(&opts, &progress);
-    match result {
-        Ok(b) => {
-            for t in &b.targets {
-                let verdict = match t.met {
-                    Some(true) => "met",
-                    Some(false) => "NOT met",
-                    None => "not measured",
-                };
-                println!(
-                    "target {}: {} ({} {} {}): {verdict}",
-                    t.id,
-                    t.measured.map_or("-".into(), |m| format!("{m:.3}")),
-                    t.comparison,
-                    t.threshold,
-                    t.unit
-                );
-            }
-            println!(
-                "bench: {} measurements in {:.0} s; wrote {}/bench.json, BENCH.md, latency.svg",
-                b.measurements.len(),
-                b.duration_s,
-                args.out.display()
-            );
-            Ok(ExitCode::SUCCESS)
-        }
-        Err(BenchError::BadInput(e)) => Err(CliError::BadInput(e.to_string())),
-        Err(e) => Err(CliError::Failed(anyhow::anyhow!(e))),
-    }
-}
-
-/// The subscriber side of one transport case: prints its report as one JSON line.
-pub fn peer(args: &BenchPeerArgs) -> Result<ExitCode, CliError> {
-    let report = bench::transport::peer::run_peer(&args.spec)
-        .map_err(|e| CliError::Failed(anyhow::anyhow!(e)))?;
-    let line = serde_json::to_string(&report).map_err(|e| CliError::Failed(e.into()))?;
-    println!("{line}");
-    Ok(ExitCode::SUCCESS)
+    let e = std::process::Command::new(&program)
+        .arg0("keepsight bench")
+        .args(&args.args)
+        .exec();
+    Err(CliError::Failed(anyhow::anyhow!(
+        "cannot start {}: {e}",
+        program.display()
+    )))
 }

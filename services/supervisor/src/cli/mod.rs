@@ -36,9 +36,6 @@ pub enum Command {
     Sweep(sweep::SweepArgs),
     /// Latency benchmark: transport (zero-copy vs socket), pipeline, compute.
     Bench(bench::BenchArgs),
-    /// Subscriber side of a transport benchmark case (spawned by `bench`).
-    #[command(hide = true)]
-    BenchPeer(bench::BenchPeerArgs),
 }
 
 /// How a subcommand failed: bad input (exit 2, one line `FILE: KEY: REASON`) or a failure
@@ -72,6 +69,5 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode, CliError> {
         Command::Record(args) => record::run(&args),
         Command::Sweep(args) => sweep::run(&args),
         Command::Bench(args) => bench::run(&args),
-        Command::BenchPeer(args) => bench::peer(&args),
     }
 }

@@ -1,9 +1,9 @@
 //! `trajectory.svg` (path, annulus, switching surfaces, landmark, FOV wedges at intervals)
 //! and `errors.svg` (e_r and e_theta over time), like the paper's Fig. 6.
 
-use crate::plot::{PlotError, draw_legend, draw_scene};
 use crate::trajectory::TrajectoryRow;
 use keepsight_config::Config;
+use keepsight_report::plot::{PlotError, draw_legend, draw_scene};
 use plotters::prelude::*;
 use std::path::Path;
 

@@ -1,25 +1,12 @@
 //! Per-hop and end-to-end latency from the stamps every message carries, in HDR histograms
 //! (no outlier is dropped).
 
-use hdrhistogram::Histogram;
+use keepsight_report::stats::{NsHistogram, Stats};
 use serde::Serialize;
 
-/// Largest latency recorded, nanoseconds (60 s); larger values are clamped, not dropped.
-const MAX_NS: u64 = 60_000_000_000;
-
-/// One latency distribution.
-#[derive(Debug, Clone)]
-pub struct LatencyHistogram {
-    hist: Histogram<u64>,
-}
-
-impl Default for LatencyHistogram {
-    fn default() -> Self {
-        LatencyHistogram {
-            hist: Histogram::new_with_bounds(1, MAX_NS, 3).expect("valid histogram bounds"),
-        }
-    }
-}
+/// One latency distribution (the shared [`NsHistogram`]), summarized in milliseconds.
+#[derive(Debug, Clone, Default)]
+pub struct LatencyHistogram(NsHistogram);
 
 /// Percentiles of one distribution, milliseconds.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -36,26 +23,29 @@ pub struct LatencySummary {
     pub max_ms: f64,
 }
 
+impl LatencySummary {
+    /// The percentiles of `ns`, a summary in nanoseconds, in milliseconds.
+    pub fn from_ns(ns: &Stats) -> Self {
+        let ms = ns.scaled(1e-6);
+        LatencySummary {
+            count: ms.count,
+            p50_ms: ms.p50,
+            p99_ms: ms.p99,
+            p99_9_ms: ms.p99_9,
+            max_ms: ms.max,
+        }
+    }
+}
+
 impl LatencyHistogram {
     /// Records `to_ns - from_ns` (a negative difference, impossible on one clock, counts as 0).
     pub fn record_between(&mut self, from_ns: u64, to_ns: u64) {
-        let d = to_ns.saturating_sub(from_ns).clamp(1, MAX_NS);
-        self.hist.record(d).expect("value within bounds");
+        self.0.record_between(from_ns, to_ns);
     }
 
     /// The percentiles, or `None` when nothing was recorded.
     pub fn summary(&self) -> Option<LatencySummary> {
-        if self.hist.is_empty() {
-            return None;
-        }
-        let ms = |ns: u64| ns as f64 * 1e-6;
-        Some(LatencySummary {
-            count: self.hist.len(),
-            p50_ms: ms(self.hist.value_at_quantile(0.5)),
-            p99_ms: ms(self.hist.value_at_quantile(0.99)),
-            p99_9_ms: ms(self.hist.value_at_quantile(0.999)),
-            max_ms: ms(self.hist.max()),
-        })
+        self.0.stats().map(|s| LatencySummary::from_ns(&s))
     }
 }
 

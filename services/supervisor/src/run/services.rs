@@ -65,21 +65,4 @@ impl ServiceKind {
     }
 }
 
-/// Finds `binary` next to the running `keepsight` executable, else on `PATH`.
-pub fn locate_binary(binary: &str) -> Option<std::path::PathBuf> {
-    let candidate = std::path::Path::new(binary);
-    if candidate.components().count() > 1 {
-        return candidate.is_file().then(|| candidate.to_path_buf());
-    }
-    let beside = std::env::current_exe()
-        .ok()
-        .and_then(|exe| exe.parent().map(|d| d.join(binary)))
-        .filter(|p| p.is_file());
-    beside.or_else(|| {
-        std::env::var_os("PATH").and_then(|paths| {
-            std::env::split_paths(&paths)
-                .map(|d| d.join(binary))
-                .find(|p| p.is_file())
-        })
-    })
-}
+pub use keepsight_runtime::locate_binary;

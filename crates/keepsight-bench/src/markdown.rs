@@ -1,9 +1,9 @@
 //! `BENCH.md`: the tables of one run, drawn from `bench.json`'s model only.
 
-use crate::bench::ids;
-use crate::bench::model::{BenchFile, Part};
-use crate::bench::stats::Stats;
-use crate::bench::transport::{PAYLOADS, TransportKind, WakeMode};
+use crate::ids;
+use crate::model::{BenchFile, Part};
+use crate::transport::{PAYLOADS, TransportKind, WakeMode};
+use keepsight_report::stats::Stats;
 use std::fmt::Write as _;
 
 /// Microseconds with a precision that suits the magnitude.

@@ -3,10 +3,10 @@
 //! Latency per hop comes from the run's own `summary.json` (HDR histograms of the stamps
 //! every message carries); frames dropped come from the observer.
 
-use crate::bench::ids;
-use crate::bench::model::{Measurement, Params, Part};
-use crate::bench::observer::{self, FrameCounts, Observation};
-use crate::bench::stats::Stats;
+use crate::ids;
+use crate::model::{Measurement, Params, Part};
+use crate::observer::{self, FrameCounts, Observation};
+use keepsight_report::stats::Stats;
 use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -394,7 +394,7 @@ fn hop_description(hop: &str) -> &'static str {
 
 /// The config text written next to the bench output when no `--config` is given: the
 /// paper scenario this binary was built with.
-pub const PAPER_CONFIG: &str = include_str!("../../../../configs/paper.toml");
+pub const PAPER_CONFIG: &str = include_str!("../../../configs/paper.toml");
 
 /// Writes [`PAPER_CONFIG`] to `dir/paper.toml` and returns the path.
 pub fn write_paper_config(dir: &Path) -> std::io::Result<PathBuf> {

@@ -1,5 +1,6 @@
-//! Latency distributions of the benchmark in nanoseconds: an HDR histogram (3 significant
-//! digits, no sample dropped: values beyond the range are clamped) and its summary.
+//! Latency distributions in nanoseconds: an HDR histogram (3 significant digits, no sample
+//! dropped: values beyond the range are clamped) and its summary. One module for every
+//! latency keepsight reports: a run's per-hop latency in `summary.json` and the benchmark.
 
 use hdrhistogram::Histogram;
 use serde::{Deserialize, Serialize};

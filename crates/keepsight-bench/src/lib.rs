@@ -13,6 +13,12 @@
 //! Before each part the machine's other load is sampled ([`sysload`]); the machine is
 //! described ([`machine`]). Outputs: `bench.json` ([`model`]), `BENCH.md` ([`markdown`]),
 //! `latency.svg` ([`svg`]). Targets are evaluated and reported ([`targets`]), never asserted.
+//!
+//! The bench is its own crate with two binaries: `keepsight-bench` (the user runs it as
+//! `keepsight bench ARGS`, which executes the `keepsight-bench` found next to `keepsight`)
+//! and `keepsight-bench-peer` (the subscriber process of a transport case). The pipeline part
+//! runs the `keepsight` binary as a subprocess (`keepsight run`), so the bench does not depend
+//! on the supervisor crate.
 
 pub mod compute;
 pub mod ids;
@@ -21,14 +27,13 @@ pub mod markdown;
 pub mod model;
 pub mod observer;
 pub mod pipeline;
-pub mod stats;
 pub mod svg;
 pub mod sysload;
 pub mod targets;
 pub mod transport;
 
-use crate::tuning::affinity;
-use crate::tuning::cpu_latency::{self, CpuLatencyLimit};
+use keepsight_tuning::affinity;
+use keepsight_tuning::cpu_latency::{self, CpuLatencyLimit};
 use machine::Machine;
 use model::{BenchFile, CpuLatencyInfo, Pinning, SCHEMA};
 use pipeline::Variant;
@@ -45,8 +50,10 @@ pub struct BenchOptions {
     pub quick: bool,
     /// Scenario config of the pipeline part (default: the paper scenario built in).
     pub config: Option<PathBuf>,
-    /// The `keepsight` executable (spawned for the transport peers and the pipeline runs).
-    pub exe: PathBuf,
+    /// The `keepsight` executable (spawned for the pipeline runs as `keepsight run`).
+    pub keepsight_exe: PathBuf,
+    /// The `keepsight-bench-peer` executable (the subscriber process of a transport case).
+    pub peer_exe: PathBuf,
     /// The command line, for the report.
     pub command: String,
     /// Before each part, wait up to this long for other load to settle.
@@ -69,7 +76,7 @@ pub enum BenchError {
     },
     /// A figure could not be drawn.
     #[error(transparent)]
-    Plot(#[from] crate::plot::PlotError),
+    Plot(#[from] keepsight_report::plot::PlotError),
     /// Outputs were written, but some measurements are missing (see the warnings).
     #[error("incomplete: {}", .0.join("; "))]
     Incomplete(Vec<String>),
@@ -214,7 +221,7 @@ pub fn run(opts: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchFile, Be
 
     sample_load(&mut bench, "transport");
     let env = TransportEnv {
-        exe: opts.exe.clone(),
+        peer_exe: opts.peer_exe.clone(),
         base: transport_base.clone(),
         subscriber_core: None,
         budget: plan.budget,
@@ -229,7 +236,7 @@ pub fn run(opts: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchFile, Be
     for &variant in &plan.pipeline {
         let label = variant.label();
         let req = pipeline::PipelineRequest {
-            exe: opts.exe.clone(),
+            exe: opts.keepsight_exe.clone(),
             config: config_path.clone(),
             variant,
             duration_s: plan.pipeline_duration_s,

@@ -1,10 +1,10 @@
-//! Entry point of the subscriber process (`keepsight bench-peer`): pin, receive until the
+//! Entry point of the subscriber process (`keepsight-bench-peer`): pin, receive until the
 //! end marker, report.
 
-use crate::bench::transport::{
+use crate::transport::{
     PeerReport, PeerSpec, Receiver, TransportError, TransportKind, socket, zero_copy,
 };
-use crate::tuning::affinity;
+use keepsight_tuning::affinity;
 
 /// Runs the subscriber side of one case and returns its report (printed as one JSON line
 /// by the binary).

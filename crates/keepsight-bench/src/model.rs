@@ -1,9 +1,9 @@
 //! `bench.json`: one object per measurement, each with its unit (documented in
 //! `docs/benchmarks.md`). The markdown tables and the SVG are drawn from this model only.
 
-use crate::bench::machine::Machine;
-use crate::bench::stats::Stats;
-use crate::bench::sysload::LoadSample;
+use crate::machine::Machine;
+use crate::sysload::LoadSample;
+use keepsight_report::stats::Stats;
 use serde::{Deserialize, Serialize};
 
 /// Version tag of the file layout.

@@ -1,10 +1,10 @@
 //! `latency.svg`: one-way latency against payload size, log-log, both transports (p50 and
 //! p99), one panel per wake-up mode.
 
-use crate::bench::ids;
-use crate::bench::model::BenchFile;
-use crate::bench::transport::{PAYLOADS, TransportKind, WakeMode};
-use crate::plot::PlotError;
+use crate::ids;
+use crate::model::BenchFile;
+use crate::transport::{PAYLOADS, TransportKind, WakeMode};
+use keepsight_report::plot::PlotError;
 use plotters::prelude::*;
 use std::path::Path;
 

@@ -1,7 +1,7 @@
 //! The publisher's side of a case as a state machine: which message to send next, when the
 //! case is done, when to resend, and the request-acknowledge rate. No I/O.
 
-use crate::bench::transport::TransportError;
+use crate::transport::TransportError;
 use std::time::{Duration, Instant};
 
 /// Resend the current message when its acknowledgement is this late.

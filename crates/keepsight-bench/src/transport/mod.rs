@@ -1,5 +1,5 @@
 //! Transport part: one publisher process (the bench) and one subscriber process
-//! (`keepsight bench-peer`), iceoryx2 zero-copy against a Unix-domain-socket transport that
+//! (`keepsight-bench-peer`), iceoryx2 zero-copy against a Unix-domain-socket transport that
 //! serializes and copies each message, at five payload sizes, with event wake-up and with
 //! busy polling.
 //!
@@ -17,9 +17,9 @@ pub mod spawn;
 pub mod wire;
 pub mod zero_copy;
 
-use crate::bench::stats::Stats;
 use keepsight_ipc::{IpcError, TopicQos, qos_for};
 use keepsight_msgs::topics;
+use keepsight_report::stats::Stats;
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 use std::time::Duration;
@@ -126,7 +126,7 @@ impl WakeMode {
     }
 }
 
-/// What the subscriber process is told to do (`keepsight bench-peer ...`).
+/// What the subscriber process is told to do (`keepsight-bench-peer ...`).
 #[derive(Debug, Clone, PartialEq, clap::Args)]
 pub struct PeerSpec {
     /// Transport to receive on.
@@ -159,7 +159,7 @@ pub struct PeerSpec {
 }
 
 impl PeerSpec {
-    /// The command-line arguments after `bench-peer` that parse back into this spec.
+    /// The command-line arguments of `keepsight-bench-peer` that parse back into this spec.
     pub fn to_args(&self) -> Vec<String> {
         let mut a = vec![
             "--transport".into(),
@@ -306,8 +306,8 @@ impl TransportError {
 /// Where and how the publisher side runs the cases.
 #[derive(Debug, Clone)]
 pub struct TransportEnv {
-    /// The `keepsight` executable (spawned as `keepsight bench-peer`).
-    pub exe: PathBuf,
+    /// The `keepsight-bench-peer` executable (the subscriber process).
+    pub peer_exe: PathBuf,
     /// Short base directory for namespaces and sockets (Unix socket paths are limited).
     pub base: PathBuf,
     /// Core of the subscriber, if pinning.

@@ -2,7 +2,7 @@
 //! structure only, never a speed (targets are reported by the bench, not asserted here).
 
 use serde_json::Value;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 
 const PAYLOAD_BYTES: [u64; 5] = [64, 4096, 307_200, 921_600, 2_764_800];
@@ -24,10 +24,13 @@ const COMPUTE_OPS: [&str; 7] = [
     "clock_read",
 ];
 
-fn service_binaries_present() {
-    let exe = Path::new(env!("CARGO_BIN_EXE_keepsight"));
-    let dir = exe.parent().unwrap();
+/// The `keepsight` binary next to `keepsight-bench` (the user's command is `keepsight bench`),
+/// after checking that it and the binaries it runs are built.
+fn keepsight_binary() -> PathBuf {
+    let dir = Path::new(env!("CARGO_BIN_EXE_keepsight-bench")).parent().unwrap();
     for bin in [
+        "keepsight",
+        "keepsight-bench-peer",
         "keepsight-camera",
         "keepsight-pose-estimator",
         "keepsight-controller",
@@ -39,6 +42,7 @@ fn service_binaries_present() {
             dir.join(bin).display()
         );
     }
+    dir.join("keepsight")
 }
 
 fn measurement<'a>(by_id: &'a [Value], id: &str) -> &'a Value {
@@ -73,10 +77,10 @@ fn assert_scalar(m: &Value, unit: &str) {
 
 #[test]
 fn quick_bench_writes_complete_valid_outputs() {
-    service_binaries_present();
+    let keepsight = keepsight_binary();
     let out = tempfile::tempdir().unwrap();
     let dir = out.path().join("bench");
-    let run = Command::new(env!("CARGO_BIN_EXE_keepsight"))
+    let run = Command::new(&keepsight)
         .args(["bench", "--quick", "--out"])
         .arg(&dir)
         .output()
@@ -195,6 +199,10 @@ fn quick_bench_writes_complete_valid_outputs() {
     assert!(comparisons.iter().all(|c| c["ratio"].as_f64().is_some()));
 
     let md = std::fs::read_to_string(dir.join("BENCH.md")).expect("BENCH.md written");
+    assert!(
+        md.contains(&format!("keepsight bench --quick --out {}", dir.display())),
+        "BENCH.md records the user's command:\n{md}"
+    );
     for heading in [
         "## Machine",
         "## Transport",
@@ -226,4 +234,32 @@ fn quick_bench_writes_complete_valid_outputs() {
         svg.matches("<polyline").count() >= 4 * wakes.len(),
         "a line per series"
     );
+}
+
+/// `keepsight bench` passes its arguments on to `keepsight-bench`: help lists the bench's
+/// flags under the user's command, bad input exits 2 with one line naming the flag.
+#[test]
+fn keepsight_bench_runs_the_bench_binary_with_its_arguments() {
+    let keepsight = keepsight_binary();
+    let help = Command::new(&keepsight)
+        .args(["bench", "--help"])
+        .output()
+        .expect("keepsight runs");
+    let text = String::from_utf8_lossy(&help.stdout);
+    assert!(help.status.success(), "{help:?}");
+    for flag in ["--out", "--quick", "--config", "--wait-quiet"] {
+        assert!(text.contains(flag), "help lacks {flag}: {text}");
+    }
+    assert!(text.contains("Usage: keepsight bench"), "{text}");
+
+    let file = tempfile::NamedTempFile::new().unwrap();
+    let bad = Command::new(&keepsight)
+        .args(["bench", "--quick", "--out"])
+        .arg(file.path())
+        .output()
+        .expect("keepsight runs");
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert_eq!(bad.status.code(), Some(2), "{err}");
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(err.starts_with("--out: ") && err.contains("is a file"), "{err}");
 }

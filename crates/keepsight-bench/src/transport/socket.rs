@@ -3,10 +3,10 @@
 //! (copy 1) and writes (kernel copy 2); the subscriber reads (kernel copy 3) and
 //! deserializes into an owned message (copy 4). Busy polling uses non-blocking sockets.
 
-use crate::bench::transport::pacer::{Next, Pacer, apply};
-use crate::bench::transport::spawn::PeerProcess;
-use crate::bench::transport::wire::{self, HEADER_BYTES, WireHeader};
-use crate::bench::transport::{
+use crate::transport::pacer::{Next, Pacer, apply};
+use crate::transport::spawn::PeerProcess;
+use crate::transport::wire::{self, HEADER_BYTES, WireHeader};
+use crate::transport::{
     Case, CaseOutcome, END_SEQ, PeerSpec, Receiver, TransportEnv, TransportError, fill_byte,
 };
 use keepsight_ipc::monotonic_ns;
@@ -42,7 +42,7 @@ fn drive_on(
     case: Case,
     spec: &PeerSpec,
 ) -> Result<CaseOutcome, TransportError> {
-    let mut peer = PeerProcess::spawn(&env.exe, spec)?;
+    let mut peer = PeerProcess::spawn(&env.peer_exe, spec)?;
     let mut stream = accept(listener, &mut peer)?;
     let busy = !case.wake.blocks();
     let io = |what: &'static str| move |e| TransportError::io(what, e);
@@ -172,7 +172,7 @@ pub fn write_all(stream: &mut UnixStream, mut buf: &[u8]) -> std::io::Result<()>
     Ok(())
 }
 
-/// Subscriber side of a socket case (the `bench-peer` process).
+/// Subscriber side of a socket case (the `keepsight-bench-peer` process).
 pub fn serve(spec: &PeerSpec, rx: &mut Receiver) -> Result<(), TransportError> {
     let path = spec
         .socket

@@ -2,9 +2,9 @@
 //! in place in the loaned shared memory (`FramePublisher::loan`), stamps the header and
 //! sends; the subscriber reads the header and the bytes where they are.
 
-use crate::bench::transport::pacer::{Next, Pacer, apply};
-use crate::bench::transport::spawn::PeerProcess;
-use crate::bench::transport::{
+use crate::transport::pacer::{Next, Pacer, apply};
+use crate::transport::spawn::PeerProcess;
+use crate::transport::{
     ACK_TOPIC, Case, CaseOutcome, END_SEQ, PAYLOAD_TOPIC, PeerSpec, READY_SEQ, Receiver,
     TransportEnv, TransportError, WakeMode, fill_byte, payload_qos,
 };
@@ -43,7 +43,7 @@ fn drive_in(
     let me = Participant::join(ns, "bench-publisher")?;
     let payload = me.frame_publisher_with_qos(PAYLOAD_TOPIC, case.payload_bytes, &payload_qos())?;
     let acks: Subscriber<u64> = me.subscriber(ACK_TOPIC)?;
-    let mut peer = PeerProcess::spawn(&env.exe, spec)?;
+    let mut peer = PeerProcess::spawn(&env.peer_exe, spec)?;
     wait_ready(&acks, &mut peer)?;
     let quiet = !case.wake.blocks();
     let mut send = |seq: u64| publish(&payload, case.payload_bytes, seq, quiet);
@@ -152,7 +152,7 @@ fn wait_ready(acks: &Subscriber<u64>, peer: &mut PeerProcess) -> Result<(), Tran
     }
 }
 
-/// Subscriber side of a zero-copy case (the `bench-peer` process).
+/// Subscriber side of a zero-copy case (the `keepsight-bench-peer` process).
 pub fn serve(spec: &PeerSpec, rx: &mut Receiver) -> Result<(), TransportError> {
     let missing = |what: &str| TransportError::Peer(format!("zero-copy peer needs --{what}"));
     let run_id = spec.run_id.as_deref().ok_or_else(|| missing("run-id"))?;

@@ -1,14 +1,11 @@
-//! The subscriber process: `keepsight bench-peer ...`, started by the publisher side and
+//! The subscriber process: `keepsight-bench-peer ...`, started by the publisher side and
 //! read back (one JSON line on stdout) when the case ends.
 
-use crate::bench::transport::{PeerReport, PeerSpec, TransportError};
+use crate::transport::{PeerReport, PeerSpec, TransportError};
 use std::io::Read;
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
-
-/// The hidden subcommand the subscriber runs as.
-pub const PEER_SUBCOMMAND: &str = "bench-peer";
 
 /// A running subscriber process (killed if dropped before [`PeerProcess::finish`]).
 pub struct PeerProcess {
@@ -16,10 +13,9 @@ pub struct PeerProcess {
 }
 
 impl PeerProcess {
-    /// Starts `exe bench-peer SPEC...`.
+    /// Starts `exe SPEC...` (`exe` is the `keepsight-bench-peer` binary).
     pub fn spawn(exe: &Path, spec: &PeerSpec) -> Result<Self, TransportError> {
         let child = Command::new(exe)
-            .arg(PEER_SUBCOMMAND)
             .args(spec.to_args())
             .stdin(Stdio::null())
             .stdout(Stdio::piped())

@@ -2,14 +2,14 @@
 //! real closed loop (plant, synthetic camera, pose estimator, controller in process, as the
 //! services run them), timed with `Instant` per operation.
 
-use crate::bench::ids;
-use crate::bench::model::{Measurement, Params, Part};
-use crate::bench::stats::NsHistogram;
+use crate::ids;
+use crate::model::{Measurement, Params, Part};
 use keepsight_camera::{FrameRequest, RobotMotion, SyntheticCamera};
 use keepsight_config::Config;
 use keepsight_controller::{Controller, Measurement as ControllerInput};
 use keepsight_plant_sim::Plant;
 use keepsight_pose_estimator::PoseEstimator;
+use keepsight_report::stats::NsHistogram;
 use std::time::Instant;
 
 /// Time per operation, ns.
@@ -213,8 +213,7 @@ mod tests {
     #[test]
     fn times_every_operation_of_a_few_frames() {
         let config =
-            keepsight_config::parse("paper.toml", crate::bench::pipeline::PAPER_CONFIG, &[])
-                .unwrap();
+            keepsight_config::parse("paper.toml", crate::pipeline::PAPER_CONFIG, &[]).unwrap();
         let t = measure(&config, 5).unwrap();
         assert_eq!(t.detect_and_pose.count(), 5);
         assert_eq!(t.plant_step.count(), 4);

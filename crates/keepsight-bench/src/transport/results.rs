@@ -1,8 +1,8 @@
 //! Transport outcomes as `bench.json` measurements.
 
-use crate::bench::ids;
-use crate::bench::model::{Measurement, Params, Part};
-use crate::bench::transport::CaseOutcome;
+use crate::ids;
+use crate::model::{Measurement, Params, Part};
+use crate::transport::CaseOutcome;
 
 /// The latency and rate measurements of every case that produced them.
 pub fn measurements(outcomes: &[CaseOutcome]) -> Vec<Measurement> {
@@ -42,8 +42,8 @@ pub fn measurements(outcomes: &[CaseOutcome]) -> Vec<Measurement> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::bench::stats::NsHistogram;
-    use crate::bench::transport::{Case, PeerReport, TransportKind, WakeMode};
+    use crate::transport::{Case, PeerReport, TransportKind, WakeMode};
+    use keepsight_report::stats::NsHistogram;
 
     #[test]
     fn one_latency_and_one_rate_per_case() {

@@ -1,8 +1,8 @@
 //! The subscriber's side of a case: records one-way latency of each new message after the
 //! warm-up, checks the bytes the publisher wrote, and says what to acknowledge. No I/O.
 
-use crate::bench::stats::NsHistogram;
-use crate::bench::transport::PeerReport;
+use crate::transport::PeerReport;
+use keepsight_report::stats::NsHistogram;
 
 /// The byte the publisher writes into every payload byte of message `seq` (never 0, and
 /// different for consecutive messages, so a stale buffer is detected).

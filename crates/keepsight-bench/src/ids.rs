@@ -1,6 +1,6 @@
 //! Measurement ids of `bench.json` (documented in `docs/benchmarks.md`).
 
-use crate::bench::transport::{TransportKind, WakeMode};
+use crate::transport::{TransportKind, WakeMode};
 
 /// Pipeline hops, as in `summary.json`'s `latency`.
 pub const HOPS: [&str; 4] = [

@@ -4,9 +4,9 @@
 //! the same stamps it splits capture → pose into the camera's part (capture stamp to frame
 //! published) and the estimator's part (frame published to pose published).
 
-use crate::bench::stats::{NsHistogram, Stats};
 use keepsight_ipc::{Participant, RunNamespace, Subscriber};
 use keepsight_msgs::{PoseEstimate, VelocityCommand, topics};
+use keepsight_report::stats::{NsHistogram, Stats};
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;

@@ -1,9 +1,9 @@
 //! The targets and the comparison with iceoryx2's published numbers, evaluated on
 //! the measurements of one run (never asserted anywhere: they are reported).
 
-use crate::bench::ids;
-use crate::bench::model::{BenchFile, Comparison, Target};
-use crate::bench::transport::{PAYLOADS, TransportKind, WakeMode};
+use crate::ids;
+use crate::model::{BenchFile, Comparison, Target};
+use crate::transport::{PAYLOADS, TransportKind, WakeMode};
 
 const SMALLEST: usize = PAYLOADS[0].1;
 const LARGEST: usize = PAYLOADS[4].1;
