@@ -25,23 +25,15 @@ const COMPUTE_OPS: [&str; 7] = [
 ];
 
 /// The `keepsight` binary next to `keepsight-bench` (the user's command is `keepsight bench`),
-/// after checking that it and the binaries it runs are built.
+/// after checking that it and the services it runs are built.
 fn keepsight_binary() -> PathBuf {
-    let dir = Path::new(env!("CARGO_BIN_EXE_keepsight-bench")).parent().unwrap();
-    for bin in [
-        "keepsight",
-        "keepsight-bench-peer",
-        "keepsight-camera",
-        "keepsight-pose-estimator",
-        "keepsight-controller",
-        "keepsight-plant-sim",
-    ] {
-        assert!(
-            dir.join(bin).is_file(),
-            "{} is missing: build the binaries first (cargo build --release --workspace --bins)",
-            dir.join(bin).display()
-        );
-    }
+    let dir = keepsight_e2e::bin_dir();
+    let bench = Path::new(env!("CARGO_BIN_EXE_keepsight-bench"));
+    assert_eq!(
+        bench.parent(),
+        Some(dir.as_path()),
+        "keepsight-bench is beside keepsight"
+    );
     dir.join("keepsight")
 }
 
@@ -261,5 +253,8 @@ fn keepsight_bench_runs_the_bench_binary_with_its_arguments() {
     let err = String::from_utf8_lossy(&bad.stderr);
     assert_eq!(bad.status.code(), Some(2), "{err}");
     assert_eq!(err.lines().count(), 1, "{err}");
-    assert!(err.starts_with("--out: ") && err.contains("is a file"), "{err}");
+    assert!(
+        err.starts_with("--out: ") && err.contains("is a file"),
+        "{err}"
+    );
 }
