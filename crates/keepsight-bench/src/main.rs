@@ -11,7 +11,6 @@ use std::process::ExitCode;
 
 /// Latency benchmark: transport (zero-copy vs socket), pipeline, compute.
 #[derive(Debug, Parser)]
-#[command(version)]
 struct BenchArgs {
     /// Output directory for bench.json, BENCH.md and latency.svg.
     #[arg(long, default_value = "out/bench")]

@@ -242,7 +242,11 @@ fn keepsight_bench_runs_the_bench_binary_with_its_arguments() {
     for flag in ["--out", "--quick", "--config", "--wait-quiet"] {
         assert!(text.contains(flag), "help lacks {flag}: {text}");
     }
-    assert!(text.contains("Usage: keepsight bench"), "{text}");
+    assert!(text.contains("Usage: keepsight bench [OPTIONS]"), "{text}");
+    assert!(
+        !text.contains("--version"),
+        "the same flags as before: {text}"
+    );
 
     let file = tempfile::NamedTempFile::new().unwrap();
     let bad = Command::new(&keepsight)
