@@ -15,10 +15,12 @@
 //! }
 //! ```
 
+mod locate;
 pub mod supervisor_state;
 
 use keepsight_config::{Config, ConfigError};
 use keepsight_ipc::{Participant, RunNamespace};
+pub use locate::locate_binary;
 use std::path::PathBuf;
 use std::process::ExitCode;
 

@@ -238,6 +238,18 @@ fn clean_dir(dir: &Path, known: &[String]) -> Result<(), OutputError> {
     Ok(())
 }
 
+/// Writes a rendered SVG to `path` through a temporary file renamed into place
+/// ([`write_atomic`]), so no reader sees half a figure.
+pub fn save_svg(path: &Path, svg: &str) -> Result<(), keepsight_report::plot::PlotError> {
+    write_bytes_atomic(path, svg.as_bytes()).map_err(|e| keepsight_report::plot::PlotError {
+        path: path.display().to_string(),
+        reason: match e {
+            OutputError::Write { reason, .. }
+            | OutputError::Refused { reason, .. } => reason,
+        },
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
