@@ -3,7 +3,8 @@
 //! resume, a mode 5 that rejects theta disturbances, and a final rotation that dead-reckons
 //! psi if the goal heading turns the landmark out of view.
 
-use crate::law::{Edge, Law};
+use crate::edge::Edge;
+use crate::law::Law;
 use crate::measurement::Measurement;
 use crate::output::ControlOutput;
 use crate::params::Params;

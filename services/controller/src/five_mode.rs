@@ -13,7 +13,7 @@
 //! v = -(lambda_v (r_max - r) + epsilon_v) and mode 4 (forward, toward r_min)
 //! v = lambda_v (r - r_min) + epsilon_v; mode 5 is v = lambda_v (r - r*) + epsilon_v sgn.
 
-use crate::law::Edge;
+use crate::edge::Edge;
 use crate::measurement::{Measurement, bearing_of_u};
 use crate::params::Params;
 

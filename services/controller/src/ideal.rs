@@ -7,7 +7,7 @@
 //! (r' = v~ cos phi~ > 0, theta' = -v~ sin phi~ / r); forward on the right edge is f_s1
 //! (r' < 0, theta' < 0); the counter-clockwise laws mirror them.
 
-use crate::law::Edge;
+use crate::edge::Edge;
 use crate::measurement::Measurement;
 use crate::params::Params;
 

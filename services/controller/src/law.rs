@@ -8,29 +8,10 @@
 //!   LED, for the rotation laws (24)/(25) (corrected), and r for the drive laws (26)/(27)
 //!   (corrected to v-commands), each with its epsilon floor.
 
+use crate::edge::Edge;
 use crate::measurement::Measurement;
 use crate::params::Params;
 use crate::{five_mode, ideal};
-
-/// The image edge the landmark is held on. `Left` is phi = +phi~ (landmark on the robot's
-/// left, small u), `Right` is phi = -phi~.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Edge {
-    /// Left image edge, phi = +phi~.
-    Left,
-    /// Right image edge, phi = -phi~.
-    Right,
-}
-
-impl Edge {
-    /// +1 for the left edge, -1 for the right edge (the sign of phi on it).
-    pub fn sign(self) -> f64 {
-        match self {
-            Edge::Left => 1.0,
-            Edge::Right => -1.0,
-        }
-    }
-}
 
 /// The running law with its own state.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -8,6 +8,7 @@
 //! e_theta = wrap(theta - theta*) > 0 moves clockwise, r_min = r*, r_max = factor * r*.
 
 mod controller;
+mod edge;
 pub mod five_mode;
 pub mod ideal;
 mod law;
@@ -17,7 +18,8 @@ mod params;
 pub mod sequence;
 
 pub use controller::Controller;
-pub use law::{Edge, Law};
+pub use edge::Edge;
+pub use law::Law;
 pub use measurement::{Measurement, bearing_of_u};
 pub use output::ControlOutput;
 pub use params::Params;

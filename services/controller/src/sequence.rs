@@ -1,7 +1,7 @@
 //! The mode sequence of Sec. V (Fig. 5) for both directions (vision-and-control.md §1.5):
 //! which edge each mode uses, where the sequence starts, and when S3 is reached.
 
-use crate::law::Edge;
+use crate::edge::Edge;
 use crate::measurement::Measurement;
 use crate::params::Params;
 use keepsight_msgs::{ControlMode, Direction};
