@@ -23,4 +23,4 @@ pub use file::FileSource;
 pub use record::{
     FrameRecorder, RecordingFormat, RecordingInfo, record_synthetic, requests_for_trajectory,
 };
-pub use synthetic::{FrameRequest, RenderedFrame, RobotMotion, SyntheticCamera, advance_unicycle};
+pub use synthetic::{FrameRequest, RenderedFrame, RobotMotion, SyntheticCamera};

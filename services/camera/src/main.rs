@@ -10,7 +10,7 @@
 //! `publish_time_ns` is always CLOCK_MONOTONIC, so per-hop latency is measurable in both
 //! timing modes.
 
-use keepsight_camera::{DeviceSource, FileSource, FrameRequest, RobotMotion, SyntheticCamera};
+use keepsight_camera::{DeviceSource, FileSource, SyntheticCamera};
 use keepsight_config::{CameraBackend, FilePlayback, Timing};
 use keepsight_ipc::{FramePublisher, Subscriber, WaitInput, Wake, monotonic_ns, try_run_wait_loop};
 use keepsight_msgs::{FrameHeader, PlantState, PoseEstimate, topics};
@@ -43,7 +43,8 @@ fn run(ctx: &ServiceContext) -> Result<(), Failure> {
     }
 }
 
-/// Renders one frame for `state` into a loaned frame and publishes it.
+/// Renders one frame for `state` into a loaned frame (the library's camera step) and
+/// publishes it.
 fn render_and_publish(
     camera: &mut SyntheticCamera,
     frames: &FramePublisher,
@@ -54,22 +55,13 @@ fn render_and_publish(
 ) -> Result<(), Failure> {
     let (w, h) = (camera.intrinsics().width_px, camera.intrinsics().height_px);
     let mut loan = frames.loan(w as usize * h as usize, background_dn)?;
-    let request = FrameRequest {
-        seq,
-        capture_time_ns,
-        pose: state.pose,
-        motion: RobotMotion {
-            v_mps: state.v_mps,
-            omega_radps: state.omega_radps,
-        },
-    };
-    let rendered = camera
-        .render_into(&request, loan.pixels_mut(), w)
+    let header = camera
+        .step(state, seq, capture_time_ns, loan.pixels_mut(), w)
         .map_err(Failure::failed)?;
-    let header = loan.header_mut();
-    *header = rendered.header;
-    header.plant_state_seq = state.seq;
-    header.publish_time_ns = monotonic_ns();
+    *loan.header_mut() = FrameHeader {
+        publish_time_ns: monotonic_ns(),
+        ..header
+    };
     loan.send()?;
     Ok(())
 }

@@ -15,8 +15,9 @@ use crate::image::check_gray_buffer;
 use crate::noise::{BackgroundTable, PixelNoise};
 use crate::spot::{Spot, SpotModel};
 use keepsight_config::{Config, SyntheticCameraConfig};
-use keepsight_geometry::{CameraIntrinsics, CameraPose, LED_COUNT, Landmark, wrap_angle};
-use keepsight_msgs::{FrameHeader, PixelFormat, Pose2};
+use keepsight_geometry::unicycle::exact_arc;
+use keepsight_geometry::{CameraIntrinsics, CameraPose, LED_COUNT, Landmark};
+use keepsight_msgs::{FrameHeader, PixelFormat, PlantState, Pose2};
 use nalgebra::Point3;
 use rand::SeedableRng;
 use rand::rngs::StdRng;
@@ -41,6 +42,23 @@ pub struct FrameRequest {
     pub pose: Pose2,
     /// Robot velocities during the exposure.
     pub motion: RobotMotion,
+}
+
+impl FrameRequest {
+    /// The request for the frame `seq` captured at `capture_time_ns` while the plant is in
+    /// `state` (its pose, and its velocities for motion blur). Lockstep frames use the
+    /// state's own `seq` and `time_ns`; realtime frames a counter and the wall clock.
+    pub fn of_state(state: &PlantState, seq: u64, capture_time_ns: u64) -> Self {
+        FrameRequest {
+            seq,
+            capture_time_ns,
+            pose: state.pose,
+            motion: RobotMotion {
+                v_mps: state.v_mps,
+                omega_radps: state.omega_radps,
+            },
+        }
+    }
 }
 
 /// Result of rendering one frame.
@@ -211,6 +229,27 @@ impl SyntheticCamera {
         })
     }
 
+    /// The camera node's step: renders frame `seq` (captured at `capture_time_ns`) of the
+    /// plant in `state` into `dst` (the loaned shared-memory slice, or any caller buffer of
+    /// the configured size with rows `stride_bytes` apart) and returns its header with
+    /// `plant_state_seq` set; `publish_time_ns` is left 0 for the wiring to stamp. The
+    /// camera service and the in-process engine both call exactly this.
+    pub fn step(
+        &mut self,
+        state: &PlantState,
+        seq: u64,
+        capture_time_ns: u64,
+        dst: &mut [u8],
+        stride_bytes: u32,
+    ) -> Result<FrameHeader, CameraError> {
+        let request = FrameRequest::of_state(state, seq, capture_time_ns);
+        let rendered = self.render_into(&request, dst, stride_bytes)?;
+        Ok(FrameHeader {
+            plant_state_seq: state.seq,
+            ..rendered.header
+        })
+    }
+
     /// Renders into a buffer the camera owns (stride = width) and returns it; for in-process
     /// use such as sweeps, where no shared-memory slice is loaned.
     pub fn render_owned(&mut self, request: &FrameRequest) -> (RenderedFrame, &[u8]) {
@@ -231,7 +270,7 @@ impl SyntheticCamera {
         if !self.settings.motion_blur || exposure_s <= 0.0 || (v_mps == 0.0 && omega_radps == 0.0) {
             return vec![request.pose];
         }
-        let at = |s: f64| advance_unicycle(&request.pose, v_mps, omega_radps, s);
+        let at = |s: f64| exact_arc(&request.pose, v_mps, omega_radps, s);
         let (first, last) = (at(-exposure_s / 2.0), at(exposure_s / 2.0));
         let (a, b) = (
             project_leds(&self.intrinsics, &self.landmark, &first),
@@ -394,26 +433,6 @@ fn project_leds(
         let px = intrinsics.project_world_point(&cam, &led)?;
         Some((px, (led - cam.centre_w).norm()))
     })
-}
-
-/// The unicycle pose after `dt_s` seconds at constant (v, omega) (exact arc; dt may be < 0).
-pub fn advance_unicycle(pose: &Pose2, v_mps: f64, omega_radps: f64, dt_s: f64) -> Pose2 {
-    let dpsi = omega_radps * dt_s;
-    let (dx, dy) = if dpsi.abs() < 1e-9 {
-        let mid = pose.psi_rad + dpsi / 2.0;
-        (v_mps * dt_s * mid.cos(), v_mps * dt_s * mid.sin())
-    } else {
-        let k = v_mps / omega_radps;
-        (
-            k * ((pose.psi_rad + dpsi).sin() - pose.psi_rad.sin()),
-            -k * ((pose.psi_rad + dpsi).cos() - pose.psi_rad.cos()),
-        )
-    };
-    Pose2 {
-        x_m: pose.x_m + dx,
-        y_m: pose.y_m + dy,
-        psi_rad: wrap_angle(pose.psi_rad + dpsi),
-    }
 }
 
 /// Mixes the scenario seed and a stream number into one RNG seed (SplitMix64 finaliser).

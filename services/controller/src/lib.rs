@@ -3,8 +3,9 @@
 //! `reference/vision-and-control.md` §1.4-§1.6 (each module says which).
 //!
 //! Pure library: [`Controller::update`] maps one [`Measurement`] to one [`ControlOutput`];
-//! the IPC service (`main.rs`, wired separately) and the supervisor's in-process loop both
-//! drive it. Conventions (DESIGN.md): phi = wrap(pi + theta - psi) positive to the left,
+//! [`ControllerNode::step`] maps one `vision/pose` sample to the `control/command` and
+//! `control/status` samples, and the IPC service (`main.rs`) and the in-process engine
+//! (`keepsight-engine`) both call it. Conventions (DESIGN.md): phi = wrap(pi + theta - psi) positive to the left,
 //! e_theta = wrap(theta - theta*) > 0 moves clockwise, r_min = r*, r_max = factor * r*.
 
 mod controller;
@@ -13,6 +14,7 @@ pub mod five_mode;
 pub mod ideal;
 mod law;
 mod measurement;
+mod node;
 mod output;
 mod params;
 pub mod sequence;
@@ -21,6 +23,7 @@ pub use controller::Controller;
 pub use edge::Edge;
 pub use law::Law;
 pub use measurement::{Measurement, bearing_of_u};
+pub use node::{ControlStep, ControllerNode};
 pub use output::ControlOutput;
 pub use params::Params;
 

@@ -2,8 +2,8 @@
 //! (r, theta, psi, phi) and the image features of Sec. V (u of the leftmost and rightmost
 //! LED).
 
-use keepsight_geometry::{CameraIntrinsics, Landmark, LedProjection, Polar};
-use keepsight_msgs::{Pose2, PoseEstimate};
+use keepsight_geometry::{CameraIntrinsics, Landmark, true_pose_estimate};
+use keepsight_msgs::{PlantState, Pose2, PoseEstimate};
 
 /// One measurement, as the controller consumes it (maps from
 /// [`keepsight_msgs::PoseEstimate`] with [`Measurement::from_pose_estimate`]).
@@ -85,41 +85,20 @@ impl Measurement {
     }
 
     /// The ideal measurement of a robot at `pose`: the LEDs projected through the pinhole
-    /// camera (no image rendering). Valid when every LED lands inside the image; otherwise
-    /// the LEDs that do give the bearing hint.
+    /// camera (no image rendering), i.e. the ground-truth pose source's estimate
+    /// ([`keepsight_geometry::true_pose_estimate`]) as the controller reads it. Valid when
+    /// every LED lands inside the image; otherwise the LEDs that do give the bearing hint.
     pub fn from_true_pose(
         pose: &Pose2,
         intrinsics: &CameraIntrinsics,
         landmark: &Landmark,
     ) -> Self {
-        let projection = LedProjection::of(intrinsics, landmark, pose);
-        if projection.all_in_image {
-            let polar = Polar::of(pose);
-            let (u_left_px, u_right_px) = projection.u_extremes().expect("all LEDs project");
-            return Measurement {
-                valid: true,
-                r_m: polar.r_m,
-                theta_rad: polar.theta_rad,
-                psi_rad: polar.psi_rad,
-                phi_rad: polar.phi_rad,
-                u_left_px,
-                u_right_px,
-                bearing_hint_rad: None,
-            };
-        }
-        let seen: Vec<f64> = projection
-            .pixels
-            .iter()
-            .flatten()
-            .filter(|p| intrinsics.contains(**p, 0.0))
-            .map(|p| p[0])
-            .collect();
-        let bearing_hint_rad = (!seen.is_empty())
-            .then(|| bearing_of_u(seen.iter().sum::<f64>() / seen.len() as f64, intrinsics));
-        Measurement {
-            bearing_hint_rad,
-            ..Measurement::invalid()
-        }
+        let state = PlantState {
+            pose: *pose,
+            ..PlantState::default()
+        };
+        let estimate = true_pose_estimate(intrinsics, landmark, &state, 0, 0);
+        Self::from_pose_estimate(&estimate, intrinsics)
     }
 }
 

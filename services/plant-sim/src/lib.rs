@@ -1,7 +1,7 @@
 //! keepsight's simulated plant: the kinematic unicycle of paper eq. (3) with actuator limits,
 //! optional seeded actuation noise and wheel slip, a zero-order hold of the last command and
-//! a command watchdog. Pure library: the IPC service wiring lives in `main.rs` (added by the
-//! service work) and the supervisor's in-process loop uses [`Plant`] directly.
+//! a command watchdog. Pure library: the IPC service wiring lives in `main.rs`; it and the
+//! in-process engine drive the same node steps ([`LockstepPlant`], [`Plant::published_state`]).
 //!
 //! Each [`Plant::step`] advances `plant.step_ms`: the watchdog decides whether the held
 //! command or a stop is the target, the actuator velocities slew toward it within the
@@ -11,10 +11,12 @@
 
 mod actuation;
 mod integrate;
+mod node;
 mod watchdog;
 
 pub use actuation::{Disturbance, slew};
 pub use integrate::{advance, exact_arc, rk4};
+pub use node::LockstepPlant;
 pub use watchdog::Watchdog;
 
 use keepsight_config::{Integrator, PlantConfig};

@@ -13,7 +13,7 @@ use keepsight_ipc::{
     IpcError, LoopExit, Publisher, Subscriber, WaitInput, Wake, monotonic_ns, try_run_wait_loop,
 };
 use keepsight_msgs::{PlantState, VelocityCommand, topics};
-use keepsight_plant_sim::Plant;
+use keepsight_plant_sim::{LockstepPlant, Plant};
 use keepsight_runtime::{Failure, ServiceContext};
 use std::ops::ControlFlow;
 use std::process::ExitCode;
@@ -41,72 +41,57 @@ fn run(ctx: &ServiceContext) -> Result<(), Failure> {
     let commands = ctx
         .participant
         .subscriber::<VelocityCommand>(topics::CONTROL_COMMAND)?;
-    let plant = Plant::new(&cfg.plant, cfg.scenario.start.to_pose(), cfg.scenario.seed);
     ctx.mark_ready();
     let exit = match cfg.scenario.timing {
-        Timing::Lockstep => lockstep(plant, &states, &commands, cfg.camera.period_ns())?,
-        Timing::Realtime => realtime(plant, &states, &commands)?,
+        Timing::Lockstep => lockstep(LockstepPlant::new(cfg), &states, &commands)?,
+        Timing::Realtime => {
+            let plant = Plant::new(&cfg.plant, cfg.scenario.start.to_pose(), cfg.scenario.seed);
+            realtime(plant, &states, &commands)?
+        }
     };
     tracing::info!(?exit, "plant stopped");
     Ok(())
 }
 
-/// Publishes the plant's state with frame/state sequence `seq`, times shifted by `t0_ns`.
-fn publish(
-    states: &Publisher<PlantState>,
-    plant: &Plant,
-    seq: u64,
-    t0_ns: u64,
-    wake: bool,
-) -> Result<(), IpcError> {
-    let mut s = plant.state();
-    s.seq = seq;
-    s.time_ns += t0_ns;
-    if s.applied_command_seq != u64::MAX {
-        s.applied_time_ns += t0_ns;
-    }
+/// Publishes `state`; `wake` notifies the listeners.
+fn publish(states: &Publisher<PlantState>, state: PlantState, wake: bool) -> Result<(), IpcError> {
     if wake {
-        states.send(s)
+        states.send(state)
     } else {
-        states.send_quiet(s)
+        states.send_quiet(state)
     }
     .map(|_| ())
 }
 
-/// Applies frame k's command (if it came), advances one camera period, publishes state k+1.
+/// Frame k's command (if it came) through the library's plant step; publishes state k+1.
 fn advance(
-    plant: &mut Plant,
+    plant: &mut LockstepPlant,
     states: &Publisher<PlantState>,
-    k: &mut u64,
-    period_ns: u64,
     cmd: Option<VelocityCommand>,
 ) -> Result<(), IpcError> {
-    match cmd {
-        Some(c) => plant.apply_velocity_command(&c, plant.time_ns()),
-        None => tracing::warn!(
-            frame = *k,
+    if cmd.is_none() {
+        tracing::warn!(
+            frame = plant.frame(),
             "no command for frame within {LOCKSTEP_WAIT:?}; advancing without"
-        ),
+        );
     }
-    *k += 1;
-    plant.advance_to(*k * period_ns);
-    publish(states, plant, *k, 0, true)
+    let state = plant.step(cmd.as_ref(), |_| {});
+    publish(states, state, true)
 }
 
 fn lockstep(
-    mut plant: Plant,
+    mut plant: LockstepPlant,
     states: &Publisher<PlantState>,
     commands: &Subscriber<VelocityCommand>,
-    period_ns: u64,
 ) -> Result<LoopExit, IpcError> {
-    let mut k = 0u64;
-    publish(states, &plant, k, 0, true)?;
+    publish(states, plant.state(), true)?;
     try_run_wait_loop(
         &[WaitInput::with_deadline(commands, LOCKSTEP_WAIT)],
         None,
         |wake| {
             match wake {
                 Wake::Data(_) => {
+                    let k = plant.frame();
                     let mut matching = None;
                     commands.drain(|c| {
                         if c.source_frame_seq == k {
@@ -114,10 +99,10 @@ fn lockstep(
                         }
                     })?;
                     if matching.is_some() {
-                        advance(&mut plant, states, &mut k, period_ns, matching)?;
+                        advance(&mut plant, states, matching)?;
                     }
                 }
-                Wake::Deadline(_) => advance(&mut plant, states, &mut k, period_ns, None)?,
+                Wake::Deadline(_) => advance(&mut plant, states, None)?,
                 Wake::PublisherDied(_) | Wake::Tick => {}
             }
             Ok(ControlFlow::Continue(()))
@@ -132,7 +117,7 @@ fn realtime(
 ) -> Result<LoopExit, IpcError> {
     let step = Duration::from_nanos(plant.step_ns());
     let t0 = monotonic_ns();
-    publish(states, &plant, 0, t0, true)?;
+    publish(states, plant.published_state(0, t0), true)?;
     try_run_wait_loop(&[WaitInput::new(commands)], Some(step), |wake| {
         let now = monotonic_ns().saturating_sub(t0);
         match wake {
@@ -146,7 +131,7 @@ fn realtime(
                 let steps = plant.time_ns() / plant.step_ns();
                 if steps > before {
                     let wake = steps / NOTIFY_EVERY_STEPS != before / NOTIFY_EVERY_STEPS;
-                    publish(states, &plant, steps, t0, wake)?;
+                    publish(states, plant.published_state(steps, t0), wake)?;
                 }
             }
             Wake::Deadline(_) | Wake::PublisherDied(_) => {}

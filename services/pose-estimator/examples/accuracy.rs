@@ -7,9 +7,10 @@
 //! 2. The radial line (robot within 10 deg of the normal, where mode 5 drives), per distance.
 //! 3. The EKF against each frame on its own, along driven trajectories with the commands.
 
-use keepsight_camera::{FrameRequest, RobotMotion, SyntheticCamera, advance_unicycle};
+use keepsight_camera::{FrameRequest, RobotMotion, SyntheticCamera};
 use keepsight_config::{Config, PoseFilter, PoseMethod};
 use keepsight_geometry::Polar;
+use keepsight_geometry::unicycle::exact_arc;
 use keepsight_msgs::Pose2;
 use keepsight_pose_estimator::PoseEstimator;
 use keepsight_pose_estimator::eval::{AnnulusSpec, PoseError, annulus_poses, quantile};
@@ -228,7 +229,7 @@ fn drive(start: Pose2, fps: f64, seconds: f64) -> Vec<Step> {
             command,
             actual,
         });
-        pose = advance_unicycle(&pose, actual.v_mps, actual.omega_radps, dt);
+        pose = exact_arc(&pose, actual.v_mps, actual.omega_radps, dt);
     }
     steps
 }

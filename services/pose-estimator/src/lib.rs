@@ -16,9 +16,13 @@ pub mod goal;
 pub mod homography;
 pub mod ippe;
 pub mod planar;
+pub mod source;
 pub mod warm_up;
 
 pub use detect::{DetectionFailure, LedDetection, LedDetector};
 pub use error::EstimatorError;
 pub use estimator::PoseEstimator;
 pub use goal::{GoalFeatures, GoalTeacher};
+pub use source::{
+    PoseInput, PoseInputTopic, PoseSource, TruthPoses, command_time_ns, pose_source_for,
+};

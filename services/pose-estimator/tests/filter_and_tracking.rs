@@ -3,8 +3,8 @@
 mod common;
 
 use common::{pipeline, render_and_estimate};
-use keepsight_camera::advance_unicycle;
 use keepsight_config::{Config, PoseFilter};
+use keepsight_geometry::unicycle::exact_arc;
 use keepsight_msgs::Pose2;
 use keepsight_pose_estimator::eval::{PoseError, quantile};
 
@@ -31,7 +31,7 @@ fn drive(filter: PoseFilter, feed_commands: bool) -> Vec<f64> {
             errors.push(PoseError::of(&est.pose, &pose).position_m);
         }
         // The plant realises 95 % of the commanded speed.
-        pose = advance_unicycle(&pose, 0.95 * v, omega, 33_333_333e-9);
+        pose = exact_arc(&pose, 0.95 * v, omega, 33_333_333e-9);
     }
     errors
 }

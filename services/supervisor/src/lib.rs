@@ -1,20 +1,18 @@
-//! keepsight's supervisor library: the in-process closed loop ([`sim`]) with pluggable
-//! measurement sources ([`sensor`]), run metrics ([`metrics`]), trajectories
+//! keepsight's supervisor library: the in-process closed loop seen as trajectory rows
+//! ([`closed_loop`], on `keepsight-engine`), run metrics ([`metrics`]), trajectories
 //! ([`trajectory`]), sweeps ([`sweep`]) and their plots ([`plot`]), the latency tuning a run
 //! or the bench may apply ([`tuning`]). The command line lives
 //! in the binary (`main.rs` and `cli/`, one module per subcommand).
 
 pub mod bench;
+pub mod closed_loop;
 pub mod metrics;
 pub mod plot;
 pub mod run;
-pub mod sensor;
-pub mod sim;
 pub mod sweep;
 pub mod trajectory;
 pub mod tuning;
 
+pub use closed_loop::{SimRun, simulate};
 pub use metrics::{ConvergenceThresholds, RunMetrics, evaluate, evaluate_run};
-pub use sensor::{GroundTruthSensor, Sensor, SensorUnavailable, sensor_for};
-pub use sim::{SimRun, simulate};
 pub use trajectory::{TrajectoryRow, write_trajectory_csv};

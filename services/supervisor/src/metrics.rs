@@ -113,7 +113,7 @@ pub fn evaluate(
 }
 
 /// Runs `config` with its configured sensor and evaluates it.
-pub fn evaluate_run(config: &Config, run: &crate::sim::SimRun) -> RunMetrics {
+pub fn evaluate_run(config: &Config, run: &crate::closed_loop::SimRun) -> RunMetrics {
     evaluate(
         &run.rows,
         &config.scenario.goal.to_pose(),

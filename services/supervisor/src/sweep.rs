@@ -1,9 +1,10 @@
-//! `keepsight sweep`: many start poses through the in-process loop (no IPC), one row each.
+//! `keepsight sweep`: many start poses through the in-process loop (`keepsight-engine`, no
+//! IPC), one row each.
 
+use crate::closed_loop::simulate;
 use crate::metrics::{RunMetrics, evaluate_run};
-use crate::sensor::{SensorUnavailable, sensor_for};
-use crate::sim::simulate;
 use keepsight_config::{Config, ConfigError, PoseConfig};
+use keepsight_engine::{Engine, EngineError};
 use keepsight_geometry::Polar;
 use std::io::Write;
 use std::path::Path;
@@ -52,9 +53,9 @@ pub enum SweepError {
     /// A start pose is not acceptable to the config's rules.
     #[error(transparent)]
     BadStart(#[from] ConfigError),
-    /// The configured estimator cannot run in process.
+    /// The configured loop cannot run in process.
     #[error("controller.estimator: {0}")]
-    Sensor(#[from] SensorUnavailable),
+    Engine(#[from] EngineError),
 }
 
 /// `--grid N`: N radii from 0.75 r_min to 1.25 r_max (so starts inside r_min and outside
@@ -157,7 +158,7 @@ pub fn run_sweep(
     threads: usize,
     on_done: &(dyn Fn() + Sync),
 ) -> Result<Vec<SweepRow>, SweepError> {
-    sensor_for(config)?;
+    Engine::new(config)?;
     let configs: Vec<Config> = starts
         .iter()
         .map(|s| config_for_start(config, s, origin))
@@ -173,8 +174,7 @@ pub fn run_sweep(
                         break;
                     }
                     let cfg = &configs[i];
-                    let mut sensor = sensor_for(cfg).expect("sensor checked above");
-                    let run = simulate(cfg, sensor.as_mut());
+                    let run = simulate(cfg).expect("the engine was built above");
                     let row = SweepRow {
                         start: starts[i],
                         metrics: evaluate_run(cfg, &run),

@@ -196,10 +196,10 @@ fn unicycle_arcs_reverse_exactly() {
         psi_rad: 0.4,
     };
     for omega in [0.0, 0.7] {
-        let q = advance_unicycle(&advance_unicycle(&p, 0.3, omega, 0.5), 0.3, omega, -0.5);
+        let q = exact_arc(&exact_arc(&p, 0.3, omega, 0.5), 0.3, omega, -0.5);
         assert!((q.x_m - p.x_m).abs() < 1e-12 && (q.y_m - p.y_m).abs() < 1e-12);
         assert!((q.psi_rad - p.psi_rad).abs() < 1e-12);
     }
-    let q = advance_unicycle(&p, 0.2, 0.0, 2.0);
+    let q = exact_arc(&p, 0.2, 0.0, 2.0);
     assert!((q.x_m - (1.0 + 0.4 * 0.4f64.cos())).abs() < 1e-12);
 }

@@ -1,15 +1,16 @@
 //! Compute part: the per-frame work of the pipeline in one thread, on the frames of the
-//! real closed loop (plant, synthetic camera, pose estimator, controller in process, as the
-//! services run them), timed with `Instant` per operation.
+//! real closed loop (`keepsight-engine`: plant, synthetic camera, pose estimator, controller
+//! in process, the services' own steps), timed with `Instant` per operation.
 
 use crate::bench::ids;
 use crate::bench::model::{Measurement, Params, Part};
 use crate::bench::stats::NsHistogram;
-use keepsight_camera::{FrameRequest, RobotMotion, SyntheticCamera};
+use keepsight_camera::{FrameRequest, RobotMotion};
 use keepsight_config::Config;
-use keepsight_controller::{Controller, Measurement as ControllerInput};
-use keepsight_plant_sim::Plant;
-use keepsight_pose_estimator::PoseEstimator;
+use keepsight_engine::{Engine, Message};
+use keepsight_msgs::FrameHeader;
+use keepsight_pose_estimator::PoseInput;
+use std::ops::ControlFlow;
 use std::time::Instant;
 
 /// Time per operation, ns.
@@ -37,65 +38,82 @@ pub struct ComputeTimes {
     pub valid_poses: u64,
 }
 
-/// Runs `frames` frames of `config`'s scenario in process and times each operation.
-pub fn measure(config: &Config, frames: u64) -> Result<ComputeTimes, String> {
-    let mut t = ComputeTimes::default();
-    let mut plant = Plant::new(
-        &config.plant,
-        config.scenario.start.to_pose(),
-        config.scenario.seed,
-    );
-    let mut controller = Controller::new(config);
-    let mut camera = SyntheticCamera::new(config);
-    let mut estimator = PoseEstimator::new(config).map_err(|e| e.to_string())?;
-    let intrinsics = config.camera.intrinsics();
-    let (w, h) = (intrinsics.width_px, intrinsics.height_px);
-    let mut pixels = vec![0u8; w as usize * h as usize];
-    let period_ns = config.camera.period_ns();
-    let mut last_header = None;
-    for frame in 0..frames {
-        let t_ns = frame * period_ns;
-        let steps_before = plant.state().seq;
-        let t0 = Instant::now();
-        plant.advance_to(t_ns);
-        let steps = plant.state().seq - steps_before;
-        if let Some(per_step_ns) = (t0.elapsed().as_nanos() as u64).checked_div(steps) {
-            t.plant_step.record_ns(per_step_ns);
+/// Times the engine's steps from the instants its messages come out: state k to frame k is
+/// the render, frame k to pose k the estimate, pose k to command k the controller, and the
+/// plant's integration steps between two frames.
+struct StepTimer<'a> {
+    t: &'a mut ComputeTimes,
+    frames: u64,
+    last: Instant,
+    plant_steps: u64,
+    last_header: Option<FrameHeader>,
+}
+
+impl StepTimer<'_> {
+    fn on_message(&mut self, message: Message<'_>) -> ControlFlow<()> {
+        let now = Instant::now();
+        let elapsed_ns = (now - self.last).as_nanos() as u64;
+        match message {
+            Message::State(s) => {
+                if s.seq >= self.frames {
+                    return ControlFlow::Break(());
+                }
+                if let Some(per_step_ns) = elapsed_ns.checked_div(self.plant_steps) {
+                    self.t.plant_step.record_ns(per_step_ns);
+                }
+                self.plant_steps = 0;
+            }
+            Message::Frame(h) => {
+                self.t.render_frame.record_ns(elapsed_ns);
+                self.last_header = Some(*h);
+            }
+            Message::Pose(p) => {
+                self.t.detect_and_pose.record_ns(elapsed_ns);
+                self.t
+                    .detect_and_pose_first_frame_ns
+                    .get_or_insert(elapsed_ns);
+                self.t.valid_poses += u64::from(p.valid);
+            }
+            Message::Command(_) => self.t.controller_step.record_ns(elapsed_ns),
+            Message::PlantStep(_) => {
+                self.plant_steps += 1;
+                return ControlFlow::Continue(()); // timed over the whole period
+            }
+            Message::Status(_) => {}
         }
-        let state = plant.state();
-        let request = FrameRequest {
-            seq: frame,
-            capture_time_ns: t_ns,
-            pose: state.pose,
-            motion: RobotMotion {
-                v_mps: state.v_mps,
-                omega_radps: state.omega_radps,
-            },
-        };
-        let t0 = Instant::now();
-        let rendered = camera
-            .render_into(&request, &mut pixels, w)
-            .map_err(|e| e.to_string())?;
-        t.render_frame.record_ns(t0.elapsed().as_nanos() as u64);
-        let t0 = Instant::now();
-        let pose = estimator.estimate(&pixels, &rendered.header);
-        let estimate_ns = t0.elapsed().as_nanos() as u64;
-        t.detect_and_pose.record_ns(estimate_ns);
-        t.detect_and_pose_first_frame_ns.get_or_insert(estimate_ns);
-        last_header = Some(rendered.header);
-        t.valid_poses += u64::from(pose.valid);
-        let input = ControllerInput::from_pose_estimate(&pose, &intrinsics);
-        let time_s = t_ns as f64 * 1e-9;
-        let t0 = Instant::now();
-        let out = controller.update(&input, time_s);
-        t.controller_step.record_ns(t0.elapsed().as_nanos() as u64);
-        plant.apply_command(out.v_mps, out.omega_radps, t_ns);
-        estimator.on_command(out.v_mps, out.omega_radps, t_ns);
+        self.last = Instant::now();
+        ControlFlow::Continue(())
     }
+}
+
+/// Runs `frames` frames of `config`'s scenario in process (the engine: the services' own
+/// steps) and times each operation.
+pub fn measure(config: &Config, frames: u64) -> Result<ComputeTimes, String> {
+    let mut config = config.clone();
+    config.controller.estimator = keepsight_config::EstimatorKind::Vision;
+    let mut t = ComputeTimes::default();
+    let mut engine = Engine::new(&config).map_err(|e| e.to_string())?;
+    let intrinsics = config.camera.intrinsics();
+    let w = intrinsics.width_px;
+    let period_ns = config.camera.period_ns();
+    let mut timer = StepTimer {
+        t: &mut t,
+        frames,
+        last: Instant::now(),
+        plant_steps: 0,
+        last_header: None,
+    };
+    engine
+        .run(&mut |m: Message<'_>| timer.on_message(m))
+        .map_err(|e| e.to_string())?;
+    let mut last_header = timer.last_header;
+    let mut pixels = engine.last_frame().to_vec();
+    let state = engine.plant().state();
+    let (camera, estimator) = engine.nodes_mut();
+    let camera = camera.ok_or("the vision loop has a camera")?;
     // After idling one camera period: the service's situation at 30 fps.
     let period = std::time::Duration::from_nanos(period_ns);
     for k in 0..(frames / 10).max(10) {
-        let state = plant.state();
         let request = FrameRequest {
             seq: frames + k,
             capture_time_ns: state.time_ns,
@@ -107,7 +125,10 @@ pub fn measure(config: &Config, frames: u64) -> Result<ComputeTimes, String> {
             .render_into(&request, &mut pixels, w)
             .map_err(|e| e.to_string())?;
         let t0 = Instant::now();
-        std::hint::black_box(estimator.estimate(&pixels, &rendered.header));
+        std::hint::black_box(estimator.estimate(PoseInput::Frame {
+            pixels: &pixels,
+            header: &rendered.header,
+        }));
         t.detect_and_pose_after_idle
             .record_ns(t0.elapsed().as_nanos() as u64);
         last_header = Some(rendered.header);
@@ -117,7 +138,10 @@ pub fn measure(config: &Config, frames: u64) -> Result<ComputeTimes, String> {
         estimator.reset();
         let Some(header) = last_header else { break };
         let t0 = Instant::now();
-        std::hint::black_box(estimator.estimate(&pixels, &header));
+        std::hint::black_box(estimator.estimate(PoseInput::Frame {
+            pixels: &pixels,
+            header: &header,
+        }));
         t.detect_and_pose_full_search
             .record_ns(t0.elapsed().as_nanos() as u64);
     }

@@ -7,7 +7,6 @@
 use super::CliError;
 use anyhow::Context;
 use clap::Args;
-use keepsight::sensor::GroundTruthSensor;
 use keepsight_camera::{record_synthetic, requests_for_trajectory};
 use keepsight_config::ConfigError;
 use keepsight_msgs::Pose2;
@@ -72,7 +71,9 @@ pub fn run(args: &RecordArgs) -> Result<ExitCode, CliError> {
     let poses = match &args.trajectory {
         Some(path) => read_trajectory(path)?,
         None => {
-            let run = keepsight::simulate(&config, &mut GroundTruthSensor::new(&config));
+            let mut truth = config.clone();
+            truth.controller.estimator = keepsight_config::EstimatorKind::GroundTruth;
+            let run = keepsight::simulate(&truth).map_err(|e| CliError::Failed(e.into()))?;
             run.rows
                 .iter()
                 .map(|r| Pose2 {

@@ -1,5 +1,6 @@
-//! `keepsight run CONFIG [--out DIR] [--set KEY=TOML_VALUE]... [--fault SERVICE@SECONDS]...`:
-//! the scenario through all five processes; exit 0 when the goal was reached.
+//! `keepsight run CONFIG [--out DIR] [--set KEY=TOML_VALUE]... [--fault SERVICE@SECONDS]...
+//! [--in-process]`: the scenario through all five processes (or, with `--in-process`, their
+//! steps in one process); exit 0 when the goal was reached.
 
 use super::CliError;
 use clap::Args;
@@ -21,6 +22,10 @@ pub struct RunArgs {
     /// Kill SERVICE with SIGKILL at SECONDS of scenario time, e.g. controller@5 (repeatable).
     #[arg(long = "fault", value_name = "SERVICE@SECONDS")]
     pub fault: Vec<String>,
+    /// Run the whole loop in this one process (the services' own steps, no IPC; lockstep
+    /// only): the same output files, and the same trajectory.csv as the five-process run.
+    #[arg(long)]
+    pub in_process: bool,
 }
 
 /// Validates everything first (nothing is started on bad input), then runs.
@@ -44,7 +49,12 @@ pub fn run(args: &RunArgs) -> Result<ExitCode, CliError> {
         faults,
     };
     keepsight_runtime::init_logging();
-    let summary = keepsight::run::run(&request, &config).map_err(|e| match e {
+    let summary = if args.in_process {
+        keepsight::run::in_process::run(&request, &config)
+    } else {
+        keepsight::run::run(&request, &config)
+    };
+    let summary = summary.map_err(|e| match e {
         RunError::BadInput(e) => CliError::BadInput(e.to_string()),
         RunError::Rejected(line) => CliError::BadInput(line),
         RunError::Failed(e) => CliError::Failed(anyhow::anyhow!(e)),

@@ -62,7 +62,7 @@ pub fn run(args: &SweepArgs) -> Result<ExitCode, CliError> {
         run_sweep(&config, &starts, &origin, threads, &|| progress.inc(1)).map_err(
             |e| match e {
                 SweepError::BadStart(c) => CliError::BadInput(c.to_string()),
-                SweepError::Sensor(s) => CliError::BadInput(format!(
+                SweepError::Engine(s) => CliError::BadInput(format!(
                     "{}: controller.estimator: {s}",
                     args.config.display()
                 )),

@@ -4,6 +4,7 @@
 
 pub mod fault;
 pub mod figures;
+pub mod in_process;
 pub mod latency;
 pub mod process;
 pub mod recorder;
@@ -360,20 +361,7 @@ fn supervise(
         tracing::warn!(gaps = ?recorder.gaps, "sequence gaps in the recorded topics");
     }
     let mut rows = recorder.rows(config);
-    // End the record where the run logically ended, not where the supervisor noticed, so a
-    // lockstep trajectory does not depend on wall-clock timing.
-    if let Some(done) = rows
-        .iter()
-        .position(|r| r.mode == keepsight_msgs::ControlMode::Done)
-    {
-        rows.truncate(done + 1);
-    }
-    if let Some(over) = rows
-        .iter()
-        .position(|r| r.t_s > config.scenario.time_limit_s)
-    {
-        rows.truncate(over);
-    }
+    crate::trajectory::end_at_logical_stop(&mut rows, config.scenario.time_limit_s);
     let goal_reached = recorder.status.is_some_and(|s| s.goal_reached);
     let metrics = evaluate(
         &rows,

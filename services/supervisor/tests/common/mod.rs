@@ -1,7 +1,7 @@
 //! Helpers shared by the closed-loop tests.
 #![allow(dead_code)]
 
-use keepsight::{GroundTruthSensor, RunMetrics, SimRun, evaluate_run, simulate};
+use keepsight::{RunMetrics, SimRun, evaluate_run, simulate};
 use keepsight_config::Config;
 use keepsight_msgs::ControlMode;
 use std::path::PathBuf;
@@ -34,10 +34,9 @@ pub fn with_start(law: &str, x: f64, y: f64, psi_deg: f64) -> Config {
     keepsight_config::parse("test.toml", "", &ov).expect("config valid")
 }
 
-/// Runs `config` with the ground-truth sensor.
+/// Runs `config` in process (its configs use ground truth).
 pub fn run(config: &Config) -> (SimRun, RunMetrics) {
-    let mut sensor = GroundTruthSensor::new(config);
-    let run = simulate(config, &mut sensor);
+    let run = simulate(config).expect("the loop runs in process");
     let metrics = evaluate_run(config, &run);
     (run, metrics)
 }
