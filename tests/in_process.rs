@@ -14,7 +14,11 @@ fn assert_same_trajectory(config: &str) {
     let one = sb.run("in-process", config, &["--in-process"]);
     one.assert_exit(0);
     let (a, b) = (five.trajectory(), one.trajectory());
-    assert!(a.lines().count() > 300, "{config}: {} rows", a.lines().count());
+    assert!(
+        a.lines().count() > 300,
+        "{config}: {} rows",
+        a.lines().count()
+    );
     if a != b {
         let first = a
             .lines()
@@ -29,11 +33,20 @@ fn assert_same_trajectory(config: &str) {
         );
     }
     let (s5, s1) = (five.summary(), one.summary());
-    for key in ["converged", "frames", "final_position_error_m", "law", "estimator"] {
+    for key in [
+        "converged",
+        "frames",
+        "final_position_error_m",
+        "law",
+        "estimator",
+    ] {
         assert_eq!(s5[key], s1[key], "{config}: summary.json {key}");
     }
     for f in ["report.md", "trajectory.svg", "errors.svg"] {
-        assert!(one.dir.join(f).is_file(), "{config}: in-process wrote no {f}");
+        assert!(
+            one.dir.join(f).is_file(),
+            "{config}: in-process wrote no {f}"
+        );
     }
     assert!(sb.leftovers().is_empty(), "{:?}", sb.leftovers());
 }
@@ -62,14 +75,20 @@ fn ideal_ground_truth_in_process_matches_five_processes() {
 fn in_process_rejects_what_it_cannot_run() {
     let sb = Sandbox::new();
     for (args, key) in [
-        (vec!["--in-process", "--set", "scenario.timing=\"realtime\""], "scenario.timing"),
+        (
+            vec!["--in-process", "--set", "scenario.timing=\"realtime\""],
+            "scenario.timing",
+        ),
         (vec!["--in-process", "--fault", "controller@1"], "--fault"),
     ] {
         let run = sb.run("rejected", "configs/paper.toml", &args);
         run.assert_exit(2);
         let stderr = String::from_utf8_lossy(&run.output.stderr);
         assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
-        assert!(stderr.contains("configs/paper.toml") && stderr.contains(key), "{stderr}");
+        assert!(
+            stderr.contains("configs/paper.toml") && stderr.contains(key),
+            "{stderr}"
+        );
         assert!(run.file("trajectory.csv").is_none());
     }
     assert!(sb.leftovers().is_empty(), "{:?}", sb.leftovers());

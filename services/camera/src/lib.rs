@@ -13,6 +13,7 @@ pub mod file;
 pub mod image;
 pub mod noise;
 pub mod record;
+pub mod source;
 pub mod spot;
 pub mod synthetic;
 pub mod truth;
@@ -23,4 +24,5 @@ pub use file::FileSource;
 pub use record::{
     FrameRecorder, RecordingFormat, RecordingInfo, record_synthetic, requests_for_trajectory,
 };
+pub use source::{FilePlayer, FrameInput, FrameSource, FrameTrigger, open_frame_source};
 pub use synthetic::{FrameRequest, RenderedFrame, RobotMotion, SyntheticCamera};

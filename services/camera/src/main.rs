@@ -1,23 +1,25 @@
-//! `keepsight-camera`: publishes `camera/frame` zero-copy from one of three backends.
+//! `keepsight-camera`: publishes `camera/frame` zero-copy from a [`FrameSource`] (the
+//! backend `camera.backend` names: synthetic, V4L2 device or video file). One loop: it asks
+//! the source for the next frame, straight into the loaned shared-memory frame, whenever the
+//! source's [`FrameTrigger`] says:
 //!
-//! - `synthetic`: renders the LEDs from the plant's true pose (`plant/state`) straight into
-//!   the loaned shared-memory frame. Lockstep: one frame per published state (frame seq =
-//!   state seq, capture time = plant time). Realtime: one frame per camera period on the wall
-//!   clock, from the newest state.
-//! - `device`: a V4L2 camera through OpenCV, converted to Gray8 into the loaned frame.
-//! - `file`: a video file or image sequence, at its own rate or as fast as consumed.
+//! - synthetic, lockstep: one frame per published state (frame seq = state seq, capture
+//!   time = plant time); realtime: one frame per camera period on the wall clock, from the
+//!   newest state.
+//! - device: as fast as the device delivers.
+//! - file: at its own rate, or as fast as the estimator consumes it; exits 0 at the end.
 //!
 //! `publish_time_ns` is always CLOCK_MONOTONIC, so per-hop latency is measurable in both
 //! timing modes.
 
-use keepsight_camera::{DeviceSource, FileSource, SyntheticCamera};
-use keepsight_config::{CameraBackend, FilePlayback, Timing};
+use keepsight_camera::{FrameInput, FrameSource, FrameTrigger, open_frame_source};
+use keepsight_config::CameraBackend;
 use keepsight_ipc::{FramePublisher, Subscriber, WaitInput, Wake, monotonic_ns, try_run_wait_loop};
 use keepsight_msgs::{FrameHeader, PlantState, PoseEstimate, topics};
 use keepsight_runtime::{Failure, ServiceContext};
 use std::ops::ControlFlow;
 use std::process::ExitCode;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 fn main() -> ExitCode {
     keepsight_runtime::service_main(
@@ -28,65 +30,86 @@ fn main() -> ExitCode {
     )
 }
 
+/// How long the file player waits for the pose of its previous frame before playing on.
+const CONSUMER_WAIT: Duration = Duration::from_secs(2);
+
+/// The publisher and the frame size.
+struct Output<'a> {
+    frames: &'a FramePublisher,
+    width_px: u32,
+    frame_bytes: usize,
+}
+
+impl Output<'_> {
+    /// Loans a frame, has the source fill it and publishes it; returns the frame's seq, or
+    /// `None` when the source had no frame (ended, or nothing to render from yet).
+    fn publish_next(
+        &self,
+        source: &mut dyn FrameSource,
+        input: FrameInput<'_>,
+    ) -> Result<Option<u64>, Failure> {
+        let mut loan = self.frames.loan(self.frame_bytes, source.fill_dn())?;
+        let Some(header) = source
+            .next_frame(input, loan.pixels_mut(), self.width_px)
+            .map_err(Failure::failed)?
+        else {
+            return Ok(None);
+        };
+        *loan.header_mut() = FrameHeader {
+            publish_time_ns: monotonic_ns(),
+            ..header
+        };
+        loan.send()?;
+        Ok(Some(header.seq))
+    }
+}
+
 fn run(ctx: &ServiceContext) -> Result<(), Failure> {
     // One OpenCV thread: the camera shares the cores with the rest of the pipeline.
     opencv::core::set_num_threads(1).map_err(Failure::failed)?;
     let cfg = &ctx.config;
-    let frame_bytes = cfg.camera.width_px as usize * cfg.camera.height_px as usize;
+    let (w, h) = (cfg.camera.width_px, cfg.camera.height_px);
     let frames = ctx
         .participant
-        .frame_publisher(topics::CAMERA_FRAME, frame_bytes)?;
-    match cfg.camera.backend {
-        CameraBackend::Synthetic => synthetic(ctx, &frames),
-        CameraBackend::Device => device(ctx, &frames),
-        CameraBackend::File => file(ctx, &frames),
-    }
-}
-
-/// Renders one frame for `state` into a loaned frame (the library's camera step) and
-/// publishes it.
-fn render_and_publish(
-    camera: &mut SyntheticCamera,
-    frames: &FramePublisher,
-    state: &PlantState,
-    seq: u64,
-    capture_time_ns: u64,
-    background_dn: u8,
-) -> Result<(), Failure> {
-    let (w, h) = (camera.intrinsics().width_px, camera.intrinsics().height_px);
-    let mut loan = frames.loan(w as usize * h as usize, background_dn)?;
-    let header = camera
-        .step(state, seq, capture_time_ns, loan.pixels_mut(), w)
-        .map_err(Failure::failed)?;
-    *loan.header_mut() = FrameHeader {
-        publish_time_ns: monotonic_ns(),
-        ..header
+        .frame_publisher(topics::CAMERA_FRAME, w as usize * h as usize)?;
+    let out = Output {
+        frames: &frames,
+        width_px: w,
+        frame_bytes: w as usize * h as usize,
     };
-    loan.send()?;
-    Ok(())
-}
-
-fn synthetic(ctx: &ServiceContext, frames: &FramePublisher) -> Result<(), Failure> {
-    let cfg = &ctx.config;
-    let mut camera = SyntheticCamera::new(cfg);
-    let background = cfg.camera.synthetic.background_dn.round().clamp(0.0, 255.0) as u8;
-    let states: Subscriber<PlantState> = ctx.participant.subscriber(topics::PLANT_STATE)?;
+    let mut source = open_frame_source(cfg).map_err(Failure::bad_input)?;
+    let period = Duration::from_nanos(cfg.camera.period_ns());
+    let trigger = source.trigger(cfg.scenario.timing, period);
+    // Sources that render from the simulated plant read its state.
+    let states: Option<Subscriber<PlantState>> = match cfg.camera.backend {
+        CameraBackend::Synthetic => Some(ctx.participant.subscriber(topics::PLANT_STATE)?),
+        CameraBackend::Device | CameraBackend::File => None,
+    };
+    let poses: Option<Subscriber<PoseEstimate>> = match trigger {
+        FrameTrigger::PoseOfPrevious => Some(ctx.participant.subscriber(topics::VISION_POSE)?),
+        _ => None,
+    };
+    tracing::info!(?trigger, "source opened");
     ctx.mark_ready();
-    match cfg.scenario.timing {
-        Timing::Lockstep => {
-            try_run_wait_loop(&[WaitInput::new(&states)], None, |wake| {
-                if wake == Wake::Data(0) {
-                    let mut result = Ok(());
+    let source = source.as_mut();
+    let mut seq = 0u64;
+    let mut latest: Option<PlantState> = None;
+    match trigger {
+        FrameTrigger::EachPlantState => {
+            let states = states
+                .as_ref()
+                .ok_or_else(|| Failure::failed("no plant/state input"))?;
+            try_run_wait_loop(&[WaitInput::new(states)], None, |wake| {
+                if matches!(wake, Wake::Data(_)) {
+                    let mut result = Ok(None);
                     states.drain(|s| {
                         if result.is_ok() {
-                            result = render_and_publish(
-                                &mut camera,
-                                frames,
-                                s,
-                                s.seq,
-                                s.time_ns,
-                                background,
-                            );
+                            let input = FrameInput {
+                                seq: s.seq,
+                                capture_time_ns: s.time_ns,
+                                state: Some(s),
+                            };
+                            result = out.publish_next(source, input);
                         }
                     })?;
                     result?;
@@ -94,27 +117,60 @@ fn synthetic(ctx: &ServiceContext, frames: &FramePublisher) -> Result<(), Failur
                 Ok::<_, Failure>(ControlFlow::Continue(()))
             })?;
         }
-        Timing::Realtime => {
-            let period = Duration::from_nanos(cfg.camera.period_ns());
-            let mut latest: Option<PlantState> = None;
-            let mut seq = 0u64;
+        FrameTrigger::Period(period) => {
             try_run_wait_loop(&[], Some(period), |_| {
-                states.drain(|s| latest = Some(*s))?;
-                if let Some(state) = latest {
-                    render_and_publish(
-                        &mut camera,
-                        frames,
-                        &state,
-                        seq,
-                        monotonic_ns(),
-                        background,
-                    )?;
-                    seq += 1;
+                if let Some(states) = &states {
+                    states.drain(|s| latest = Some(*s))?;
+                    if latest.is_none() {
+                        return Ok(ControlFlow::Continue(()));
+                    }
                 }
-                Ok::<_, Failure>(ControlFlow::Continue(()))
+                let input = FrameInput {
+                    seq,
+                    capture_time_ns: monotonic_ns(),
+                    state: latest.as_ref(),
+                };
+                Ok::<_, Failure>(match out.publish_next(source, input)? {
+                    Some(_) => {
+                        seq += 1;
+                        ControlFlow::Continue(())
+                    }
+                    None => ControlFlow::Break(()),
+                })
             })?;
         }
+        FrameTrigger::Blocking => {
+            while !terminated(ctx) {
+                let input = FrameInput {
+                    seq,
+                    capture_time_ns: monotonic_ns(),
+                    state: None,
+                };
+                if out.publish_next(source, input)?.is_none() {
+                    break;
+                }
+                seq += 1;
+            }
+        }
+        FrameTrigger::PoseOfPrevious => {
+            let poses = poses
+                .as_ref()
+                .ok_or_else(|| Failure::failed("no vision/pose input"))?;
+            while !terminated(ctx) {
+                let input = FrameInput {
+                    seq,
+                    capture_time_ns: monotonic_ns(),
+                    state: None,
+                };
+                let Some(frame) = out.publish_next(source, input)? else {
+                    break;
+                };
+                seq += 1;
+                wait_for_pose(poses, frame)?;
+            }
+        }
     }
+    tracing::info!(frames = seq, "source ended or stopped");
     Ok(())
 }
 
@@ -123,91 +179,29 @@ fn terminated(ctx: &ServiceContext) -> bool {
     ctx.participant.node().wait(Duration::ZERO).is_err()
 }
 
-/// A V4L2 camera: OpenCV decodes each frame straight into the loaned frame.
-fn device(ctx: &ServiceContext, frames: &FramePublisher) -> Result<(), Failure> {
-    let cfg = &ctx.config.camera;
-    let mut source = DeviceSource::open(cfg).map_err(Failure::bad_input)?;
-    tracing::info!(fps = source.fps(), "device opened");
-    ctx.mark_ready();
-    let (w, h) = (cfg.width_px, cfg.height_px);
-    while !terminated(ctx) {
-        let mut loan = frames.loan(w as usize * h as usize, 0)?;
-        let header = source
-            .read_into(loan.pixels_mut(), w, monotonic_ns())
-            .map_err(Failure::failed)?;
-        *loan.header_mut() = FrameHeader {
-            publish_time_ns: monotonic_ns(),
-            ..header
-        };
-        loan.send()?;
-    }
-    Ok(())
-}
-
-/// A recording, played at its own rate or as fast as the estimator consumes it; exits 0 at
-/// the end of the file.
-fn file(ctx: &ServiceContext, frames: &FramePublisher) -> Result<(), Failure> {
-    let cfg = &ctx.config.camera;
-    let mut source = FileSource::open(cfg).map_err(Failure::bad_input)?;
-    let poses: Subscriber<PoseEstimate> = ctx.participant.subscriber(topics::VISION_POSE)?;
-    let period = Duration::from_secs_f64(1.0 / source.fps().max(0.1));
-    tracing::info!(fps = source.fps(), frames = ?source.frame_count(), "file opened");
-    ctx.mark_ready();
-    let (w, h) = (cfg.width_px, cfg.height_px);
-    let mut next = Instant::now();
-    loop {
-        let mut loan = frames.loan(w as usize * h as usize, 0)?;
-        let Some(header) = source
-            .read_into(loan.pixels_mut(), w)
-            .map_err(Failure::failed)?
-        else {
-            tracing::info!("end of file");
-            return Ok(());
-        };
-        let seq = header.seq;
-        // Capture is stamped on this host's clock (latency, pose staleness); the recording's
-        // truth stays in the header's truth fields.
-        *loan.header_mut() = FrameHeader {
-            capture_time_ns: monotonic_ns(),
-            publish_time_ns: monotonic_ns(),
-            ..header
-        };
-        loan.send()?;
-        match cfg.file.playback {
-            FilePlayback::Native => {
-                next += period;
-                let wait = next.saturating_duration_since(Instant::now());
-                if ctx.participant.node().wait(wait).is_err() {
-                    return Ok(());
-                }
+/// Blocks until the pose of `frame` (or a later one) arrives, or [`CONSUMER_WAIT`] passes.
+fn wait_for_pose(poses: &Subscriber<PoseEstimate>, frame: u64) -> Result<(), Failure> {
+    let wait = [WaitInput::with_deadline(poses, CONSUMER_WAIT)];
+    try_run_wait_loop(&wait, None, |wake| {
+        let mut consumed = false;
+        match wake {
+            Wake::Data(_) => {
+                poses.drain(|p| consumed |= p.frame_seq >= frame)?;
             }
-            FilePlayback::AsFastAsConsumed => {
-                let wait = [WaitInput::with_deadline(&poses, Duration::from_secs(2))];
-                try_run_wait_loop(&wait, None, |wake| {
-                    let mut consumed = false;
-                    match wake {
-                        Wake::Data(_) => {
-                            poses.drain(|p| consumed |= p.frame_seq >= seq)?;
-                        }
-                        Wake::Deadline(_) => {
-                            tracing::warn!(
-                                frame = seq,
-                                "no pose for the frame within 2 s; playing on"
-                            );
-                            consumed = true;
-                        }
-                        Wake::PublisherDied(_) | Wake::Tick => {}
-                    }
-                    Ok::<_, Failure>(if consumed {
-                        ControlFlow::Break(())
-                    } else {
-                        ControlFlow::Continue(())
-                    })
-                })?;
-                if terminated(ctx) {
-                    return Ok(());
-                }
+            Wake::Deadline(_) => {
+                tracing::warn!(
+                    frame,
+                    "no pose for the frame within {CONSUMER_WAIT:?}; playing on"
+                );
+                consumed = true;
             }
+            Wake::PublisherDied(_) | Wake::Tick => {}
         }
-    }
+        Ok::<_, Failure>(if consumed {
+            ControlFlow::Break(())
+        } else {
+            ControlFlow::Continue(())
+        })
+    })?;
+    Ok(())
 }

@@ -1,20 +1,19 @@
 //! `keepsight teach CONFIG [--frames N] [--out FILE]`: with the robot standing at the goal
 //! facing the landmark, averages the LED features of N frames and saves them with d* to the
 //! file `estimator.goal_features_file` names (or `--out`). With the synthetic camera the
-//! frames are rendered at the goal pose, so the command can be tried without hardware.
+//! frames are rendered at the goal pose, so the command can be tried without hardware. The
+//! frames come through the camera's [`FrameSource`](keepsight_camera::FrameSource), as in
+//! the camera service.
 
 use super::CliError;
 use anyhow::Context;
 use clap::Args;
-use keepsight_camera::{DeviceSource, FileSource, FrameRequest, SyntheticCamera};
-use keepsight_config::{CameraBackend, ConfigError};
+use keepsight_camera::{FrameInput, open_frame_source};
+use keepsight_config::ConfigError;
+use keepsight_msgs::PlantState;
 use keepsight_pose_estimator::GoalTeacher;
 use std::path::PathBuf;
 use std::process::ExitCode;
-
-/// Reads the next frame into a Gray8 buffer (argument: frame number); `None` at the end.
-type FrameSource =
-    Box<dyn FnMut(&mut [u8], u64) -> anyhow::Result<Option<keepsight_msgs::FrameHeader>>>;
 
 /// Arguments of `teach`.
 #[derive(Debug, Args)]
@@ -53,34 +52,25 @@ pub fn run(args: &TeachArgs) -> Result<ExitCode, CliError> {
     let mut teacher = GoalTeacher::new(&config).context("cannot set up the LED detector")?;
     let (w, h) = (config.camera.width_px, config.camera.height_px);
     let mut pixels = vec![0u8; w as usize * h as usize];
-    let bad_source = |e: keepsight_camera::CameraError| CliError::BadInput(format!("{file}: {e}"));
-    let mut frames: FrameSource = match config.camera.backend {
-        CameraBackend::Synthetic => {
-            let mut camera = SyntheticCamera::new(&config);
-            let pose = config
-                .landmark()
-                .goal_image_pose(&config.scenario.goal.to_pose());
-            Box::new(move |dst, seq| {
-                let request = FrameRequest {
-                    seq,
-                    capture_time_ns: seq,
-                    pose,
-                    ..FrameRequest::default()
-                };
-                Ok(Some(camera.render_into(&request, dst, w)?.header))
-            })
-        }
-        CameraBackend::Device => {
-            let mut source = DeviceSource::open(&config.camera).map_err(bad_source)?;
-            Box::new(move |dst, seq| Ok(Some(source.read_into(dst, w, seq)?)))
-        }
-        CameraBackend::File => {
-            let mut source = FileSource::open(&config.camera).map_err(bad_source)?;
-            Box::new(move |dst, _| Ok(source.read_into(dst, w)?))
-        }
+    let mut source =
+        open_frame_source(&config).map_err(|e| CliError::BadInput(format!("{file}: {e}")))?;
+    // The synthetic camera renders the robot standing at the goal.
+    let at_goal = PlantState {
+        pose: config
+            .landmark()
+            .goal_image_pose(&config.scenario.goal.to_pose()),
+        ..PlantState::default()
     };
     for seq in 0..args.frames as u64 {
-        let Some(header) = frames(&mut pixels, seq)? else {
+        let input = FrameInput {
+            seq,
+            capture_time_ns: seq,
+            state: Some(&at_goal),
+        };
+        let Some(header) = source
+            .next_frame(input, &mut pixels, w)
+            .map_err(anyhow::Error::from)?
+        else {
             break;
         };
         if let Err(e) = teacher.add_frame(&pixels, &header) {

@@ -1,0 +1,165 @@
+//! Frame sources: where the camera's frames come from. The camera service runs one loop
+//! over a `dyn` [`FrameSource`] (it only decides when to ask for the next frame, from
+//! [`FrameSource::trigger`]), and `keepsight teach` reads its goal frames through the same
+//! trait.
+//!
+//! How to add one: implement [`FrameSource`] for the new backend (write one Gray8 frame into
+//! the caller's buffer per call, say what triggers a frame), add a `camera.backend` value in
+//! `keepsight-config` and map it in [`open_frame_source`]. Neither the service's loop nor
+//! `teach` changes.
+
+use crate::{CameraError, DeviceSource, FileSource, SyntheticCamera};
+use keepsight_config::{CameraBackend, Config, FilePlayback, Timing};
+use keepsight_msgs::{FrameHeader, PlantState};
+use std::time::Duration;
+
+/// What makes a source produce its next frame (the service's loop waits on it).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum FrameTrigger {
+    /// One frame per `plant/state` sample, with the state's seq and time (lockstep).
+    EachPlantState,
+    /// One frame per period of the wall clock, from the newest `plant/state` sample.
+    Period(Duration),
+    /// The source blocks until its next frame (a camera device).
+    Blocking,
+    /// As soon as the estimator published the pose of the previous frame (a file played as
+    /// fast as consumed).
+    PoseOfPrevious,
+}
+
+/// The frame a caller asks for.
+#[derive(Debug, Clone, Copy)]
+pub struct FrameInput<'a> {
+    /// Frame sequence (sources with their own numbering ignore it).
+    pub seq: u64,
+    /// Capture stamp on the caller's clock, ns.
+    pub capture_time_ns: u64,
+    /// The newest plant state (needed by sources that render from the simulated plant).
+    pub state: Option<&'a PlantState>,
+}
+
+/// A camera backend: writes one Gray8 frame per call into a caller-provided buffer (the
+/// loaned shared-memory slice in the service).
+pub trait FrameSource {
+    /// Writes the next frame into `dst` (rows `stride_bytes` apart) and returns its header
+    /// (`publish_time_ns` left for the wiring); `None` when the source has ended, or has
+    /// nothing to render from yet.
+    fn next_frame(
+        &mut self,
+        input: FrameInput<'_>,
+        dst: &mut [u8],
+        stride_bytes: u32,
+    ) -> Result<Option<FrameHeader>, CameraError>;
+
+    /// What triggers this source's frames in a run with `timing` and the configured camera
+    /// period (`camera.fps`).
+    fn trigger(&self, timing: Timing, period: Duration) -> FrameTrigger;
+
+    /// The pixel value a loaned buffer starts with (the source overwrites every pixel, so
+    /// only the fill cost differs).
+    fn fill_dn(&self) -> u8 {
+        0
+    }
+}
+
+impl FrameSource for SyntheticCamera {
+    fn next_frame(
+        &mut self,
+        input: FrameInput<'_>,
+        dst: &mut [u8],
+        stride_bytes: u32,
+    ) -> Result<Option<FrameHeader>, CameraError> {
+        let Some(state) = input.state else {
+            return Ok(None);
+        };
+        self.step(state, input.seq, input.capture_time_ns, dst, stride_bytes)
+            .map(Some)
+    }
+
+    fn trigger(&self, timing: Timing, period: Duration) -> FrameTrigger {
+        match timing {
+            Timing::Lockstep => FrameTrigger::EachPlantState,
+            Timing::Realtime => FrameTrigger::Period(period),
+        }
+    }
+
+    fn fill_dn(&self) -> u8 {
+        self.background_fill_dn()
+    }
+}
+
+impl FrameSource for DeviceSource {
+    fn next_frame(
+        &mut self,
+        input: FrameInput<'_>,
+        dst: &mut [u8],
+        stride_bytes: u32,
+    ) -> Result<Option<FrameHeader>, CameraError> {
+        self.read_into(dst, stride_bytes, input.capture_time_ns)
+            .map(Some)
+    }
+
+    fn trigger(&self, _timing: Timing, _period: Duration) -> FrameTrigger {
+        FrameTrigger::Blocking
+    }
+}
+
+/// A recording and how to play it.
+pub struct FilePlayer {
+    file: FileSource,
+    playback: FilePlayback,
+}
+
+impl FilePlayer {
+    /// Plays `file` with `playback`.
+    pub fn new(file: FileSource, playback: FilePlayback) -> Self {
+        FilePlayer { file, playback }
+    }
+
+    /// The recording.
+    pub fn file(&self) -> &FileSource {
+        &self.file
+    }
+}
+
+impl FrameSource for FilePlayer {
+    /// The recording's next frame, stamped as captured at `input.capture_time_ns` on this
+    /// host's clock (latency, pose staleness); the recording's truth stays in the header's
+    /// truth fields.
+    fn next_frame(
+        &mut self,
+        input: FrameInput<'_>,
+        dst: &mut [u8],
+        stride_bytes: u32,
+    ) -> Result<Option<FrameHeader>, CameraError> {
+        Ok(self
+            .file
+            .read_into(dst, stride_bytes)?
+            .map(|h| FrameHeader {
+                capture_time_ns: input.capture_time_ns,
+                ..h
+            }))
+    }
+
+    fn trigger(&self, _timing: Timing, _period: Duration) -> FrameTrigger {
+        match self.playback {
+            FilePlayback::Native => {
+                FrameTrigger::Period(Duration::from_secs_f64(1.0 / self.file.fps().max(0.1)))
+            }
+            FilePlayback::AsFastAsConsumed => FrameTrigger::PoseOfPrevious,
+        }
+    }
+}
+
+/// Opens the source `config.camera.backend` names (errors are bad input: no such device,
+/// unreadable file).
+pub fn open_frame_source(config: &Config) -> Result<Box<dyn FrameSource>, CameraError> {
+    Ok(match config.camera.backend {
+        CameraBackend::Synthetic => Box::new(SyntheticCamera::new(config)),
+        CameraBackend::Device => Box::new(DeviceSource::open(&config.camera)?),
+        CameraBackend::File => Box::new(FilePlayer::new(
+            FileSource::open(&config.camera)?,
+            config.camera.file.playback,
+        )),
+    })
+}
