@@ -4,20 +4,35 @@
 //! psi if the goal heading turns the landmark out of view.
 
 use crate::edge::Edge;
-use crate::law::Law;
+use crate::five_mode::FiveModeLaw;
+use crate::ideal::IdealLaw;
+use crate::law::ControlLaw;
 use crate::measurement::Measurement;
 use crate::output::ControlOutput;
 use crate::params::Params;
 use crate::sequence::{direction_sign, edge_for, initial_mode, theta_surface_reached};
-use keepsight_config::{Config, ControlLaw};
+use keepsight_config::{Config, ControlLaw as LawKind};
 use keepsight_msgs::{ControlMode, ControllerFault, Direction};
+
+/// The law `p.law` names.
+fn law_for(p: &Params) -> Box<dyn ControlLaw> {
+    match p.law {
+        LawKind::Ideal => Box::new(IdealLaw::new(p)),
+        LawKind::FiveMode => Box::new(FiveModeLaw),
+    }
+}
+
+/// The control law `config.controller.law` names (e.g. for its [`ControlLaw::name`]).
+pub fn control_law_for(config: &Config) -> Box<dyn ControlLaw> {
+    law_for(&Params::from_config(config))
+}
 
 /// The switched controller. Pure: no clocks, no I/O; call [`Controller::update`] once per
 /// measurement (camera period) and [`Controller::hold`] when no fresh pose arrived in time.
 #[derive(Debug, Clone)]
 pub struct Controller {
     p: Params,
-    law: Law,
+    law: Box<dyn ControlLaw>,
     mode: ControlMode,
     direction: Direction,
     resume_mode: ControlMode,
@@ -47,12 +62,7 @@ impl Controller {
 
     /// A controller with explicit parameters.
     pub fn from_params(p: Params) -> Self {
-        let law = match p.law {
-            ControlLaw::Ideal => Law::Ideal {
-                phi_edge_rad: p.phi_edge_at_rad(p.r_min_m),
-            },
-            ControlLaw::FiveMode => Law::FiveMode,
-        };
+        let law = law_for(&p);
         Controller {
             p,
             law,
@@ -96,10 +106,7 @@ impl Controller {
     /// phi~ of the T-curves: the ideal law's fixed value, or for the five-mode law the
     /// value its edge target implies at r_min.
     pub fn phi_edge_rad(&self) -> f64 {
-        match self.law {
-            Law::Ideal { phi_edge_rad } => phi_edge_rad,
-            Law::FiveMode => self.p.phi_edge_at_rad(self.p.r_min_m),
-        }
+        self.law.phi_edge_rad(&self.p)
     }
 
     /// Processes one measurement taken at `time_s` and returns the command to hold until
@@ -163,9 +170,7 @@ impl Controller {
     fn on_valid(&mut self, m: &Measurement) -> (f64, f64) {
         if !self.ever_valid {
             self.ever_valid = true;
-            if let Law::Ideal { phi_edge_rad } = &mut self.law {
-                *phi_edge_rad = self.p.phi_edge_at_rad(m.r_m.min(self.p.r_min_m));
-            }
+            self.law.on_first_valid(&self.p, m);
         }
         self.invalid_in_row = 0;
         self.search_rotated_rad = 0.0;

@@ -14,6 +14,7 @@
 //! v = lambda_v (r - r_min) + epsilon_v; mode 5 is v = lambda_v (r - r*) + epsilon_v sgn.
 
 use crate::edge::Edge;
+use crate::law::ControlLaw;
 use crate::measurement::{Measurement, bearing_of_u};
 use crate::params::Params;
 
@@ -45,4 +46,38 @@ pub fn drive_speed_mps(p: &Params, m: &Measurement, outward: bool) -> f64 {
 /// Mode 5: v = lambda_v (r - r*) + epsilon_v sgn(r - r*) (forward when outside r*).
 pub fn radial_speed_mps(p: &Params, e_r_m: f64) -> f64 {
     p.lambda_v_per_s * e_r_m + p.epsilon_v_mps * e_r_m.signum()
+}
+
+/// The Sec. V five-mode image-feedback law.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct FiveModeLaw;
+
+impl ControlLaw for FiveModeLaw {
+    fn name(&self) -> &'static str {
+        "five-mode"
+    }
+
+    fn phi_edge_rad(&self, p: &Params) -> f64 {
+        p.phi_edge_at_rad(p.r_min_m)
+    }
+
+    fn edge_error_rad(&self, p: &Params, m: &Measurement, edge: Edge) -> f64 {
+        edge_error_rad(p, m, edge)
+    }
+
+    fn centre_bearing_rad(&self, p: &Params, m: &Measurement) -> f64 {
+        centre_bearing_rad(p, m)
+    }
+
+    fn drive_speed_mps(&self, p: &Params, m: &Measurement, outward: bool) -> f64 {
+        drive_speed_mps(p, m, outward)
+    }
+
+    fn radial_speed_mps(&self, p: &Params, e_r_m: f64) -> f64 {
+        radial_speed_mps(p, e_r_m)
+    }
+
+    fn clone_box(&self) -> Box<dyn ControlLaw> {
+        Box::new(*self)
+    }
 }

@@ -8,6 +8,7 @@
 //! (r' < 0, theta' < 0); the counter-clockwise laws mirror them.
 
 use crate::edge::Edge;
+use crate::law::ControlLaw;
 use crate::measurement::Measurement;
 use crate::params::Params;
 
@@ -36,5 +37,56 @@ mod tests {
         // omega < 0 (turn right) moves it left.
         assert!((edge_error_rad(&m, Edge::Left, 0.3) + 0.2).abs() < 1e-12);
         assert!((edge_error_rad(&m, Edge::Right, 0.3) - 0.4).abs() < 1e-12);
+    }
+}
+
+/// The Sec. IV ideal law; phi~ is fixed at the first valid measurement from
+/// min(r(0), r_min) so the T-curves are exact log spirals (eq. (2)).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IdealLaw {
+    /// phi~ of every T-curve, radians.
+    pub phi_edge_rad: f64,
+}
+
+impl IdealLaw {
+    /// The law before its first measurement (phi~ at r_min).
+    pub fn new(p: &Params) -> Self {
+        IdealLaw {
+            phi_edge_rad: p.phi_edge_at_rad(p.r_min_m),
+        }
+    }
+}
+
+impl ControlLaw for IdealLaw {
+    fn name(&self) -> &'static str {
+        "ideal"
+    }
+
+    fn on_first_valid(&mut self, p: &Params, m: &Measurement) {
+        self.phi_edge_rad = p.phi_edge_at_rad(m.r_m.min(p.r_min_m));
+    }
+
+    fn phi_edge_rad(&self, _p: &Params) -> f64 {
+        self.phi_edge_rad
+    }
+
+    fn edge_error_rad(&self, _p: &Params, m: &Measurement, edge: Edge) -> f64 {
+        edge_error_rad(m, edge, self.phi_edge_rad)
+    }
+
+    fn centre_bearing_rad(&self, _p: &Params, m: &Measurement) -> f64 {
+        m.phi_rad
+    }
+
+    fn drive_speed_mps(&self, p: &Params, _m: &Measurement, _outward: bool) -> f64 {
+        p.v_max_mps
+    }
+
+    fn radial_speed_mps(&self, p: &Params, e_r_m: f64) -> f64 {
+        radial_speed_mps(p, e_r_m)
+    }
+
+    fn clone_box(&self) -> Box<dyn ControlLaw> {
+        Box::new(*self)
     }
 }

@@ -1,4 +1,4 @@
-//! The two control laws behind one interface. Both share the mode sequence of Fig. 5 and
+//! The control-law interface, [`ControlLaw`]. Two laws implement it. Both share the mode sequence of Fig. 5 and
 //! the switching surfaces S1-S3 (see `sequence`); they differ in what they feed back:
 //!
 //! * [`crate::ideal`]: the state (r, theta, psi) of Sec. IV. T-curves at the constant
@@ -11,54 +11,43 @@
 use crate::edge::Edge;
 use crate::measurement::Measurement;
 use crate::params::Params;
-use crate::{five_mode, ideal};
 
-/// The running law with its own state.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Law {
-    /// Sec. IV ideal law; `phi_edge_rad` is phi~, fixed at the first valid measurement from
-    /// min(r(0), r_min) so the T-curves are exact log spirals (eq. (2)).
-    Ideal {
-        /// phi~ of every T-curve, radians.
-        phi_edge_rad: f64,
-    },
-    /// Sec. V five-mode image-feedback law.
-    FiveMode,
-}
+/// A control law: what the mode sequence of [`crate::Controller`] feeds back in each mode.
+///
+/// How to add one: implement this trait in a new module next to `ideal.rs` and
+/// `five_mode.rs` (its gains come from [`Params`]), add a `controller.law` value to
+/// `keepsight_config::ControlLaw` and map it in [`crate::control_law_for`]. Its
+/// [`ControlLaw::name`] is what `summary.json`, `report.md` and the sweep plot show.
+pub trait ControlLaw: std::fmt::Debug + Send + Sync {
+    /// Stable name (the `controller.law` value).
+    fn name(&self) -> &'static str;
 
-impl Law {
+    /// Called once, at the first valid measurement (the ideal law fixes phi~ there).
+    fn on_first_valid(&mut self, _p: &Params, _m: &Measurement) {}
+
+    /// phi~ of the T-curves this law holds the landmark at.
+    fn phi_edge_rad(&self, p: &Params) -> f64;
+
     /// Signed bearing error of the feature the law regulates onto `edge`, in the phi
     /// convention (positive: the landmark is further left than its target). At rest
     /// phi' = -omega, so omega = lambda_omega * error drives it to zero.
-    pub fn edge_error_rad(&self, p: &Params, m: &Measurement, edge: Edge) -> f64 {
-        match *self {
-            Law::Ideal { phi_edge_rad } => ideal::edge_error_rad(m, edge, phi_edge_rad),
-            Law::FiveMode => five_mode::edge_error_rad(p, m, edge),
-        }
-    }
+    fn edge_error_rad(&self, p: &Params, m: &Measurement, edge: Edge) -> f64;
 
     /// Bearing of the landmark centre (phi convention) as the law sees it.
-    pub fn centre_bearing_rad(&self, p: &Params, m: &Measurement) -> f64 {
-        match self {
-            Law::Ideal { .. } => m.phi_rad,
-            Law::FiveMode => five_mode::centre_bearing_rad(p, m),
-        }
-    }
+    fn centre_bearing_rad(&self, p: &Params, m: &Measurement) -> f64;
 
-    /// Speed magnitude on a T-curve before braking onto a surface: the ideal law's constant
-    /// v~, or the five-mode drive laws (26)/(27) corrected.
-    pub fn drive_speed_mps(&self, p: &Params, m: &Measurement, outward: bool) -> f64 {
-        match self {
-            Law::Ideal { .. } => p.v_max_mps,
-            Law::FiveMode => five_mode::drive_speed_mps(p, m, outward),
-        }
-    }
+    /// Speed magnitude on a T-curve before braking onto a surface.
+    fn drive_speed_mps(&self, p: &Params, m: &Measurement, outward: bool) -> f64;
 
     /// Signed forward speed of the radial mode for the radial error `e_r_m`.
-    pub fn radial_speed_mps(&self, p: &Params, e_r_m: f64) -> f64 {
-        match self {
-            Law::Ideal { .. } => ideal::radial_speed_mps(p, e_r_m),
-            Law::FiveMode => five_mode::radial_speed_mps(p, e_r_m),
-        }
+    fn radial_speed_mps(&self, p: &Params, e_r_m: f64) -> f64;
+
+    /// A boxed copy (the controller is `Clone`).
+    fn clone_box(&self) -> Box<dyn ControlLaw>;
+}
+
+impl Clone for Box<dyn ControlLaw> {
+    fn clone(&self) -> Self {
+        self.clone_box()
     }
 }

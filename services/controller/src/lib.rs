@@ -19,9 +19,11 @@ mod output;
 mod params;
 pub mod sequence;
 
-pub use controller::Controller;
+pub use controller::{Controller, control_law_for};
 pub use edge::Edge;
-pub use law::Law;
+pub use five_mode::FiveModeLaw;
+pub use ideal::IdealLaw;
+pub use law::ControlLaw;
 pub use measurement::{Measurement, bearing_of_u};
 pub use node::{ControlStep, ControllerNode};
 pub use output::ControlOutput;

@@ -41,10 +41,7 @@ pub fn sweep_map(path: &Path, config: &Config, rows: &[SweepRow]) -> Result<(), 
         "keepsight sweep: {} of {} converged ({} law)",
         converged,
         rows.len(),
-        match config.controller.law {
-            keepsight_config::ControlLaw::Ideal => "ideal",
-            keepsight_config::ControlLaw::FiveMode => "five-mode",
-        }
+        keepsight_controller::control_law_for(config).name()
     );
     let mut chart = ChartBuilder::on(&root)
         .caption(caption, ("sans-serif", 22))

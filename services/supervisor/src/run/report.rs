@@ -7,7 +7,7 @@ use crate::run::figures;
 use crate::run::latency::{FrameLatency, PipelineLatencySummary, write_latency_csv};
 use crate::run::recorder::Recorder;
 use crate::trajectory::{TrajectoryRow, write_trajectory_csv};
-use keepsight_config::{Config, ControlLaw, EstimatorKind, Timing};
+use keepsight_config::{Config, EstimatorKind, Timing};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -109,10 +109,7 @@ impl Summary {
                 Timing::Lockstep => "lockstep",
                 Timing::Realtime => "realtime",
             },
-            law: match config.controller.law {
-                ControlLaw::Ideal => "ideal",
-                ControlLaw::FiveMode => "five-mode",
-            },
+            law: keepsight_controller::control_law_for(config).name(),
             estimator: match config.controller.estimator {
                 EstimatorKind::Vision => "vision",
                 EstimatorKind::GroundTruth => "ground-truth",
