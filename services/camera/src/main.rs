@@ -19,7 +19,7 @@ use keepsight_msgs::{FrameHeader, PlantState, PoseEstimate, topics};
 use keepsight_runtime::{Failure, ServiceContext};
 use std::ops::ControlFlow;
 use std::process::ExitCode;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 fn main() -> ExitCode {
     keepsight_runtime::service_main(
@@ -118,6 +118,28 @@ fn run(ctx: &ServiceContext) -> Result<(), Failure> {
             })?;
         }
         FrameTrigger::Period(period) => {
+            // A recording plays at once, its own rate kept against drift on the wall clock.
+            if states.is_none() {
+                let mut next = Instant::now();
+                loop {
+                    let input = FrameInput {
+                        seq,
+                        capture_time_ns: monotonic_ns(),
+                        state: None,
+                    };
+                    if out.publish_next(source, input)?.is_none() {
+                        break;
+                    }
+                    seq += 1;
+                    next += period;
+                    let wait = next.saturating_duration_since(Instant::now());
+                    if ctx.participant.node().wait(wait).is_err() {
+                        break;
+                    }
+                }
+                tracing::info!(frames = seq, "source ended or stopped");
+                return Ok(());
+            }
             try_run_wait_loop(&[], Some(period), |_| {
                 if let Some(states) = &states {
                     states.drain(|s| latest = Some(*s))?;
