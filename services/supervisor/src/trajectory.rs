@@ -114,6 +114,19 @@ pub fn write_trajectory_csv<W: Write>(out: W, rows: &[TrajectoryRow]) -> csv::Re
     Ok(())
 }
 
+/// Ends a run's record where the run logically ended, not where its recorder stopped: at
+/// the first row whose applied command is `done`, and before any row past `time_limit_s`
+/// (so a lockstep trajectory does not depend on wall-clock timing, and the in-process and
+/// five-process runs end on the same row).
+pub fn end_at_logical_stop(rows: &mut Vec<TrajectoryRow>, time_limit_s: f64) {
+    if let Some(done) = rows.iter().position(|r| r.mode == ControlMode::Done) {
+        rows.truncate(done + 1);
+    }
+    if let Some(over) = rows.iter().position(|r| r.t_s > time_limit_s) {
+        rows.truncate(over);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -158,18 +171,5 @@ mod tests {
         assert_eq!(cols.len(), TRAJECTORY_HEADER.len());
         assert_eq!((cols[0], cols[7], cols[8]), ("0.5", "drive-out", "-0.2"));
         assert_eq!(cols[10], "clockwise");
-    }
-}
-
-/// Ends a run's record where the run logically ended, not where its recorder stopped: at
-/// the first row whose applied command is `done`, and before any row past `time_limit_s`
-/// (so a lockstep trajectory does not depend on wall-clock timing, and the in-process and
-/// five-process runs end on the same row).
-pub fn end_at_logical_stop(rows: &mut Vec<TrajectoryRow>, time_limit_s: f64) {
-    if let Some(done) = rows.iter().position(|r| r.mode == ControlMode::Done) {
-        rows.truncate(done + 1);
-    }
-    if let Some(over) = rows.iter().position(|r| r.t_s > time_limit_s) {
-        rows.truncate(over);
     }
 }
