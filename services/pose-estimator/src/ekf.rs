@@ -15,6 +15,7 @@
 //!   f L cos(alpha) / d, read through sqrt(2) sigma_c).
 
 use keepsight_config::EstimatorConfig;
+use keepsight_geometry::unicycle::exact_arc;
 use keepsight_geometry::{CameraIntrinsics, Polar, wrap_angle};
 use keepsight_msgs::Pose2;
 use nalgebra::{Matrix2, Matrix3, Matrix3x2, Vector2, Vector3};
@@ -212,12 +213,20 @@ impl PoseEkf {
         }
         let dt = (time_ns - self.time_ns) as f64 * 1e-9;
         let (v, w) = self.command;
-        let mid = x[2] + 0.5 * w * dt;
-        let xn = Vector3::new(
-            x[0] + v * dt * mid.cos(),
-            x[1] + v * dt * mid.sin(),
-            wrap_angle(x[2] + w * dt),
+        // The mean moves along the unicycle's exact arc (the plant's own kinematics); the
+        // Jacobians are those of the midpoint step, its first-order expansion.
+        let moved = exact_arc(
+            &Pose2 {
+                x_m: x[0],
+                y_m: x[1],
+                psi_rad: x[2],
+            },
+            v,
+            w,
+            dt,
         );
+        let xn = Vector3::new(moved.x_m, moved.y_m, moved.psi_rad);
+        let mid = x[2] + 0.5 * w * dt;
         let f = Matrix3::new(
             1.0,
             0.0,
