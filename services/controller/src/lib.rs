@@ -3,22 +3,29 @@
 //! `docs/control.md` §2-§4 (each module says which).
 //!
 //! Pure library: [`Controller::update`] maps one [`Measurement`] to one [`ControlOutput`];
-//! the IPC service (`main.rs`, wired separately) and the supervisor's in-process loop both
-//! drive it. Conventions (docs/design.md §3): phi = wrap(pi + theta - psi) positive to the left,
+//! [`ControllerNode::step`] maps one `vision/pose` sample to the `control/command` and
+//! `control/status` samples, and the IPC service (`main.rs`) and the in-process engine
+//! (`keepsight-engine`) both call it. Conventions (docs/design.md §3): phi = wrap(pi + theta - psi) positive to the left,
 //! e_theta = wrap(theta - theta*) > 0 moves clockwise, r_min = r*, r_max = factor * r*.
 
 mod controller;
+mod edge;
 pub mod five_mode;
 pub mod ideal;
 mod law;
 mod measurement;
+mod node;
 mod output;
 mod params;
 pub mod sequence;
 
-pub use controller::Controller;
-pub use law::{Edge, Law};
+pub use controller::{Controller, control_law_for};
+pub use edge::Edge;
+pub use five_mode::FiveModeLaw;
+pub use ideal::IdealLaw;
+pub use law::ControlLaw;
 pub use measurement::{Measurement, bearing_of_u};
+pub use node::{ControlStep, ControllerNode};
 pub use output::ControlOutput;
 pub use params::Params;
 

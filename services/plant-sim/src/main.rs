@@ -5,22 +5,25 @@
 //!   state is published, listeners are woken every 10 ms.
 //! - `lockstep`: publishes state k, waits for the command computed from frame k (its
 //!   `source_frame_seq`), then advances one camera period and publishes state k + 1. If no
-//!   command arrives within [`LOCKSTEP_WAIT`] of wall time (a service died), it advances
-//!   without one, so the watchdog still stops the robot in scenario time.
+//!   command arrives within two consecutive [`LOCKSTEP_WAIT`]s of wall time (a service died;
+//!   one wait alone may be a stop and continue of this process), it advances without one, so
+//!   the watchdog still stops the robot in scenario time. While the supervisor is stopped
+//!   (SIGSTOP, a debugger) it does not advance at all.
 
 use keepsight_config::Timing;
 use keepsight_ipc::{
     IpcError, LoopExit, Publisher, Subscriber, WaitInput, Wake, monotonic_ns, try_run_wait_loop,
 };
 use keepsight_msgs::{PlantState, VelocityCommand, topics};
-use keepsight_plant_sim::Plant;
+use keepsight_plant_sim::{LockstepPlant, Plant};
 use keepsight_runtime::{Failure, ServiceContext};
 use std::ops::ControlFlow;
 use std::process::ExitCode;
 use std::time::Duration;
 
-/// Wall time the lockstep plant waits for a frame's command before advancing without it.
-const LOCKSTEP_WAIT: Duration = Duration::from_millis(1000);
+/// Wall time of one lockstep wait for a frame's command; after two in a row without it the
+/// plant advances without a command.
+const LOCKSTEP_WAIT: Duration = Duration::from_millis(500);
 /// How often a lockstep plant looks again whether its stopped supervisor continued.
 const SUPERVISOR_STOPPED_POLL: Duration = Duration::from_millis(5);
 /// Wake the realtime plant's listeners once per this many steps.
@@ -43,66 +46,51 @@ fn run(ctx: &ServiceContext) -> Result<(), Failure> {
     let commands = ctx
         .participant
         .subscriber::<VelocityCommand>(topics::CONTROL_COMMAND)?;
-    let plant = Plant::new(&cfg.plant, cfg.scenario.start.to_pose(), cfg.scenario.seed);
     ctx.mark_ready();
     let exit = match cfg.scenario.timing {
-        Timing::Lockstep => lockstep(plant, &states, &commands, cfg.camera.period_ns())?,
-        Timing::Realtime => realtime(plant, &states, &commands)?,
+        Timing::Lockstep => lockstep(LockstepPlant::new(cfg), &states, &commands)?,
+        Timing::Realtime => {
+            let plant = Plant::new(&cfg.plant, cfg.scenario.start.to_pose(), cfg.scenario.seed);
+            realtime(plant, &states, &commands)?
+        }
     };
     tracing::info!(?exit, "plant stopped");
     Ok(())
 }
 
-/// Publishes the plant's state with frame/state sequence `seq`, times shifted by `t0_ns`.
-fn publish(
-    states: &Publisher<PlantState>,
-    plant: &Plant,
-    seq: u64,
-    t0_ns: u64,
-    wake: bool,
-) -> Result<(), IpcError> {
-    let mut s = plant.state();
-    s.seq = seq;
-    s.time_ns += t0_ns;
-    if s.applied_command_seq != u64::MAX {
-        s.applied_time_ns += t0_ns;
-    }
+/// Publishes `state`; `wake` notifies the listeners.
+fn publish(states: &Publisher<PlantState>, state: PlantState, wake: bool) -> Result<(), IpcError> {
     if wake {
-        states.send(s)
+        states.send(state)
     } else {
-        states.send_quiet(s)
+        states.send_quiet(state)
     }
     .map(|_| ())
 }
 
-/// Applies frame k's command (if it came), advances one camera period, publishes state k+1.
+/// Frame k's command (if it came) through the library's plant step; publishes state k+1.
 fn advance(
-    plant: &mut Plant,
+    plant: &mut LockstepPlant,
     states: &Publisher<PlantState>,
-    k: &mut u64,
-    period_ns: u64,
     cmd: Option<VelocityCommand>,
 ) -> Result<(), IpcError> {
-    match cmd {
-        Some(c) => plant.apply_velocity_command(&c, plant.time_ns()),
-        None => tracing::warn!(
-            frame = *k,
+    if cmd.is_none() {
+        tracing::warn!(
+            frame = plant.frame(),
             "no command for frame within {LOCKSTEP_WAIT:?}; advancing without"
-        ),
+        );
     }
-    *k += 1;
-    plant.advance_to(*k * period_ns);
-    publish(states, plant, *k, 0, true)
+    let state = plant.step(cmd.as_ref(), |_| {});
+    publish(states, state, true)
 }
 
 fn lockstep(
-    mut plant: Plant,
+    mut plant: LockstepPlant,
     states: &Publisher<PlantState>,
     commands: &Subscriber<VelocityCommand>,
-    period_ns: u64,
 ) -> Result<LoopExit, IpcError> {
-    let mut k = 0u64;
-    publish(states, &plant, k, 0, true)?;
+    publish(states, plant.state(), true)?;
+    let mut silent_deadlines = 0u32;
     try_run_wait_loop(
         &[WaitInput::with_deadline(commands, LOCKSTEP_WAIT)],
         None,
@@ -111,12 +99,13 @@ fn lockstep(
             // would overflow and the record lose states (looked at every 16 steps, far
             // within the queues). Lockstep time does not move
             // meanwhile, so the result is the same however long the stop lasts.
-            while k % 16 == 0 && keepsight_runtime::supervisor_state::parent_stopped() {
+            while plant.frame() % 16 == 0 && keepsight_runtime::supervisor_state::parent_stopped() {
                 keepsight_ipc::heartbeat::beat();
                 std::thread::sleep(SUPERVISOR_STOPPED_POLL);
             }
             match wake {
                 Wake::Data(_) => {
+                    let k = plant.frame();
                     let mut matching = None;
                     commands.drain(|c| {
                         if c.source_frame_seq == k {
@@ -124,10 +113,19 @@ fn lockstep(
                         }
                     })?;
                     if matching.is_some() {
-                        advance(&mut plant, states, &mut k, period_ns, matching)?;
+                        silent_deadlines = 0;
+                        advance(&mut plant, states, matching)?;
                     }
                 }
-                Wake::Deadline(_) => advance(&mut plant, states, &mut k, period_ns, None)?,
+                // The first deadline after commands flowed may only mean that this process
+                // (or the whole run, Ctrl-Z) was stopped and has just continued, with the
+                // command on its way: advance without one only after a second full wait.
+                Wake::Deadline(_) => {
+                    silent_deadlines += 1;
+                    if silent_deadlines >= 2 {
+                        advance(&mut plant, states, None)?;
+                    }
+                }
                 Wake::PublisherDied(_) | Wake::Tick => {}
             }
             Ok(ControlFlow::Continue(()))
@@ -142,7 +140,7 @@ fn realtime(
 ) -> Result<LoopExit, IpcError> {
     let step = Duration::from_nanos(plant.step_ns());
     let t0 = monotonic_ns();
-    publish(states, &plant, 0, t0, true)?;
+    publish(states, plant.published_state(0, t0), true)?;
     try_run_wait_loop(&[WaitInput::new(commands)], Some(step), |wake| {
         let now = monotonic_ns().saturating_sub(t0);
         match wake {
@@ -156,7 +154,7 @@ fn realtime(
                 let steps = plant.time_ns() / plant.step_ns();
                 if steps > before {
                     let wake = steps / NOTIFY_EVERY_STEPS != before / NOTIFY_EVERY_STEPS;
-                    publish(states, &plant, steps, t0, wake)?;
+                    publish(states, plant.published_state(steps, t0), wake)?;
                 }
             }
             Wake::Deadline(_) | Wake::PublisherDied(_) => {}

@@ -1,21 +1,19 @@
-//! keepsight's supervisor library: the in-process closed loop ([`sim`]) with pluggable
-//! measurement sources ([`sensor`]), run metrics ([`metrics`]), trajectories
+//! keepsight's supervisor library: the in-process closed loop seen as trajectory rows
+//! ([`closed_loop`], on `keepsight-engine`), run metrics ([`metrics`]), trajectories
 //! ([`trajectory`]), sweeps ([`sweep`]) and their map ([`plot`]), the run ([`run`]). The
 //! latency tuning a run may apply is the shared `keepsight-tuning` crate ([`tuning`]); the
 //! benchmark is its own crate and binary, `keepsight-bench`. The command line lives in the
 //! binary (`main.rs` and `cli/`, one module per subcommand).
 
+pub mod closed_loop;
 pub mod metrics;
 pub mod output;
 pub mod plot;
 pub mod run;
-pub mod sensor;
-pub mod sim;
 pub mod sweep;
 pub mod trajectory;
 
+pub use closed_loop::{SimRun, simulate};
 pub use keepsight_tuning as tuning;
 pub use metrics::{ConvergenceThresholds, RunMetrics, evaluate, evaluate_run};
-pub use sensor::{GroundTruthSensor, Sensor, SensorUnavailable, sensor_for};
-pub use sim::{SimRun, simulate};
 pub use trajectory::{TrajectoryRow, write_trajectory_csv};

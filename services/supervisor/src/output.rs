@@ -244,8 +244,7 @@ pub fn save_svg(path: &Path, svg: &str) -> Result<(), keepsight_report::plot::Pl
     write_bytes_atomic(path, svg.as_bytes()).map_err(|e| keepsight_report::plot::PlotError {
         path: path.display().to_string(),
         reason: match e {
-            OutputError::Write { reason, .. }
-            | OutputError::Refused { reason, .. } => reason,
+            OutputError::Write { reason, .. } | OutputError::Refused { reason, .. } => reason,
         },
     })
 }

@@ -1,6 +1,7 @@
-//! `keepsight run CONFIG [--out DIR] [--set KEY=TOML_VALUE]... [--fault SERVICE@SECONDS]...`:
-//! the scenario through all five processes; exit 0 when the goal was reached, 1 when not, 2
-//! on bad input, 128 + the signal when stopped by SIGHUP (129), SIGINT (130) or SIGTERM (143).
+//! `keepsight run CONFIG [--out DIR] [--set KEY=TOML_VALUE]... [--fault SERVICE@SECONDS]...
+//! [--in-process]`: the scenario through all five processes (or, with `--in-process`, their
+//! steps in one process); exit 0 when the goal was reached, 1 when not, 2 on bad input,
+//! 128 + the signal when stopped by SIGHUP (129), SIGINT (130) or SIGTERM (143).
 
 use super::CliError;
 use clap::Args;
@@ -22,6 +23,10 @@ pub struct RunArgs {
     /// Kill SERVICE with SIGKILL at SECONDS of scenario time, e.g. controller@5 (repeatable).
     #[arg(long = "fault", value_name = "SERVICE@SECONDS")]
     pub fault: Vec<String>,
+    /// Run the whole loop in this one process (the services' own steps, no IPC; lockstep
+    /// only): the same output files, and the same trajectory.csv as the five-process run.
+    #[arg(long)]
+    pub in_process: bool,
 }
 
 /// Validates everything first (nothing is started on bad input), then runs.
@@ -59,7 +64,12 @@ pub fn run(args: &RunArgs) -> Result<ExitCode, CliError> {
         faults,
     };
     keepsight_runtime::init_logging();
-    let (summary, failed) = match keepsight::run::run(&request, &config) {
+    let result = if args.in_process {
+        keepsight::run::in_process::run(&request, &config)
+    } else {
+        keepsight::run::run(&request, &config)
+    };
+    let (summary, failed) = match result {
         Ok(summary) => (summary, Vec::new()),
         Err(RunError::OutputsIncomplete { summary, failed }) => (*summary, failed),
         Err(RunError::BadInput(e)) => return Err(CliError::BadInput(e.to_string())),

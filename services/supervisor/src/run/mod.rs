@@ -5,6 +5,7 @@
 pub mod fault;
 pub mod figures;
 pub mod frames;
+pub mod in_process;
 pub mod latency;
 pub mod process;
 pub mod recorder;
@@ -158,13 +159,7 @@ pub fn run(request: &RunRequest, config: &Config) -> Result<Summary, RunError> {
     let logs = out.join("logs");
     // Before anything starts: a reused --out loses what an earlier run wrote there (logs
     // included), a foreign or unwritable one stops the run here.
-    let files = crate::output::run_dir_files();
-    crate::output::prepare_dir(out, &files, &crate::output::known_outputs()).map_err(
-        |e| match e {
-            crate::output::OutputError::Refused { .. } => RunError::Rejected(e.to_string()),
-            crate::output::OutputError::Write { .. } => RunError::Failed(e.to_string()),
-        },
-    )?;
+    prepare_out_dir(out)?;
     let mut launches = Vec::new();
     for kind in ServiceKind::ALL {
         let binary = kind.binary(config);
@@ -461,36 +456,7 @@ fn supervise(
     if recorder.gaps != recorder::Gaps::default() {
         tracing::warn!(gaps = ?recorder.gaps, "sequence gaps in the recorded topics");
     }
-    let mut rows = recorder.rows(config);
-    // End the record where the run logically ended, not where the supervisor noticed, so a
-    // lockstep trajectory does not depend on wall-clock timing.
-    if let Some(done) = rows
-        .iter()
-        .position(|r| r.mode == keepsight_msgs::ControlMode::Done)
-    {
-        rows.truncate(done + 1);
-    }
-    if let Some(over) = rows
-        .iter()
-        .position(|r| r.t_s > config.scenario.time_limit_s)
-    {
-        rows.truncate(over);
-    }
-    let goal_reached = recorder.status.is_some_and(|s| s.goal_reached);
-    // Judged on the plant's true final state, not on the recorded rows.
-    let final_state = recorder
-        .final_state(config.scenario.time_limit_s)
-        .map(|s| FinalState {
-            pose: s.pose,
-            at_rest: s.v_mps == 0.0 && s.omega_radps == 0.0,
-        });
-    let metrics = evaluate_final(
-        &rows,
-        final_state.as_ref(),
-        &config.scenario.goal.to_pose(),
-        goal_reached,
-        &ConvergenceThresholds::for_config(config),
-    );
+    let (rows, metrics) = judge(config, &recorder);
     let restarts: BTreeMap<String, u32> = services
         .iter()
         .map(|s| (s.kind.name().to_owned(), s.tracker.total))
@@ -535,20 +501,66 @@ fn supervise(
             "frames due on the camera's schedule were not captured"
         );
     }
-    let failed = report::write_run_dir(
-        &request.out_dir,
-        config,
+    write_outputs(&request.out_dir, config, &rows, &recorder, summary)
+}
+
+/// Readies `--out` before anything starts: a reused one loses what an earlier run wrote there
+/// (logs included); a foreign or unwritable one stops the run here.
+pub(crate) fn prepare_out_dir(out: &std::path::Path) -> Result<(), RunError> {
+    let files = crate::output::run_dir_files();
+    crate::output::prepare_dir(out, &files, &crate::output::known_outputs()).map_err(|e| match e {
+        crate::output::OutputError::Refused { .. } => RunError::Rejected(e.to_string()),
+        crate::output::OutputError::Write { .. } => RunError::Failed(e.to_string()),
+    })
+}
+
+/// The record of a finished run, however it ran (five processes or `--in-process`): the rows
+/// up to where the run logically ended, and the metrics, with `converged` judged on the
+/// plant's true final state rather than on the recorded rows.
+pub(crate) fn judge(
+    config: &Config,
+    recorder: &Recorder,
+) -> (
+    Vec<crate::trajectory::TrajectoryRow>,
+    crate::metrics::RunMetrics,
+) {
+    let mut rows = recorder.rows(config);
+    crate::trajectory::end_at_logical_stop(&mut rows, config.scenario.time_limit_s);
+    let goal_reached = recorder.status.is_some_and(|s| s.goal_reached);
+    let final_state = recorder
+        .final_state(config.scenario.time_limit_s)
+        .map(|s| FinalState {
+            pose: s.pose,
+            at_rest: s.v_mps == 0.0 && s.omega_radps == 0.0,
+        });
+    let metrics = evaluate_final(
         &rows,
-        &recorder.frame_latencies(),
-        &summary,
+        final_state.as_ref(),
+        &config.scenario.goal.to_pose(),
+        goal_reached,
+        &ConvergenceThresholds::for_config(config),
     );
-    if !failed.is_empty() {
-        return Err(RunError::OutputsIncomplete {
+    (rows, metrics)
+}
+
+/// Writes the run directory (summary first); the files that could not be written make the
+/// result [`RunError::OutputsIncomplete`] (exit 1), the others are complete.
+pub(crate) fn write_outputs(
+    out: &std::path::Path,
+    config: &Config,
+    rows: &[crate::trajectory::TrajectoryRow],
+    recorder: &Recorder,
+    summary: Summary,
+) -> Result<Summary, RunError> {
+    let failed = report::write_run_dir(out, config, rows, &recorder.frame_latencies(), &summary);
+    if failed.is_empty() {
+        Ok(summary)
+    } else {
+        Err(RunError::OutputsIncomplete {
             summary: Box::new(summary),
             failed,
-        });
+        })
     }
-    Ok(summary)
 }
 
 /// Starts (or restarts) a service; when `wait` is set, blocks until it is ready.
