@@ -77,7 +77,7 @@ fn advance(
     if cmd.is_none() {
         tracing::warn!(
             frame = plant.frame(),
-            "no command for frame within {LOCKSTEP_WAIT:?}; advancing without"
+            "no command for frame within 2 x {LOCKSTEP_WAIT:?}; advancing without"
         );
     }
     let state = plant.step(cmd.as_ref(), |_| {});
