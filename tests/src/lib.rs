@@ -1,39 +1,19 @@
 //! Helpers for keepsight's end-to-end tests: run the real `keepsight` binary (which starts the
 //! real service processes) in an isolated IPC directory and read what it wrote.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::{Command, Output};
 
 /// The workspace root.
 pub fn workspace() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .unwrap()
-        .to_path_buf()
+    keepsight_test_support::workspace()
 }
 
-/// Directory holding the built binaries of the profile this test was built with.
+/// Directory holding the workspace binaries of the profile this test was built with; the
+/// first call in a test process builds them (`cargo build --workspace --bins`), so the tests
+/// also pass on a fresh clone with nothing built before.
 pub fn bin_dir() -> PathBuf {
-    let exe = std::env::current_exe().expect("test executable path");
-    let dir = exe
-        .parent()
-        .and_then(Path::parent)
-        .expect("target/<profile>")
-        .to_path_buf();
-    for bin in [
-        "keepsight",
-        "keepsight-camera",
-        "keepsight-pose-estimator",
-        "keepsight-controller",
-        "keepsight-plant-sim",
-    ] {
-        assert!(
-            dir.join(bin).is_file(),
-            "{} is missing: build the binaries first (scripts/test does: cargo build --release --workspace --bins)",
-            dir.join(bin).display()
-        );
-    }
-    dir
+    keepsight_test_support::bin_dir().to_path_buf()
 }
 
 /// An isolated place for one test: its own IPC base directory and output directory.

@@ -24,20 +24,23 @@ const COMPUTE_OPS: [&str; 7] = [
     "clock_read",
 ];
 
+/// Builds the workspace binaries (once per test process) and checks that the service
+/// binaries the bench starts lie next to `keepsight`.
 fn service_binaries_present() {
+    let dir = keepsight_test_support::bin_dir();
     let exe = Path::new(env!("CARGO_BIN_EXE_keepsight"));
-    let dir = exe.parent().unwrap();
+    assert_eq!(
+        exe.parent(),
+        Some(dir),
+        "keepsight and the services share one directory"
+    );
     for bin in [
         "keepsight-camera",
         "keepsight-pose-estimator",
         "keepsight-controller",
         "keepsight-plant-sim",
     ] {
-        assert!(
-            dir.join(bin).is_file(),
-            "{} is missing: build the binaries first (cargo build --release --workspace --bins)",
-            dir.join(bin).display()
-        );
+        keepsight_test_support::binary(bin);
     }
 }
 
