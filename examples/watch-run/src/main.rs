@@ -84,13 +84,12 @@ fn watch(ns: &RunNamespace, args: &Args) -> anyhow::Result<()> {
         if wake != Wake::Tick {
             return ControlFlow::Continue(());
         }
-        let newest = states.latest().and_then(|s| Ok((s, statuses.latest()?)));
-        match newest {
-            Ok((s, c)) => {
+        match (states.latest(), statuses.latest()) {
+            (Ok(s), Ok(c)) => {
                 state = s.or(state);
                 status = c.or(status);
             }
-            Err(e) => {
+            (Err(e), _) | (_, Err(e)) => {
                 error = Some(e);
                 return ControlFlow::Break(());
             }
