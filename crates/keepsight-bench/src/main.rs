@@ -88,7 +88,7 @@ fn run(args: &BenchArgs, program: &str) -> Result<ExitCode, Failure> {
         keepsight_exe: binary("keepsight")?,
         peer_exe: binary("keepsight-bench-peer")?,
         command,
-        wait_quiet: std::time::Duration::from_secs_f64(args.wait_quiet.max(0.0)),
+        wait_quiet: keepsight_config::duration_from_s(args.wait_quiet),
     };
     let progress = |line: &str| {
         let mut err = std::io::stderr().lock();

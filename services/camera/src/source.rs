@@ -143,9 +143,9 @@ impl FrameSource for FilePlayer {
 
     fn trigger(&self, _timing: Timing, _period: Duration) -> FrameTrigger {
         match self.playback {
-            FilePlayback::Native => {
-                FrameTrigger::Period(Duration::from_secs_f64(1.0 / self.file.fps().max(0.1)))
-            }
+            FilePlayback::Native => FrameTrigger::Period(keepsight_config::duration_from_s(
+                1.0 / self.file.fps().max(0.1),
+            )),
             FilePlayback::AsFastAsConsumed => FrameTrigger::PoseOfPrevious,
         }
     }
