@@ -1,6 +1,6 @@
 //! Who may publish in a run: the run token (a per-run secret the supervisor hands to its
 //! children), the incarnation of each publishing process, and the check every subscriber
-//! applies to every sample. See `docs/ipc-trust.md` for what this does and does not protect.
+//! applies to every sample. See `docs/security.md ("Who may publish")` for what this does and does not protect.
 
 use crate::error::IpcError;
 use keepsight_msgs::SampleOrigin;

@@ -160,7 +160,7 @@ pub fn write_run_dir(
     summary: &Summary,
 ) -> Vec<OutputError> {
     let json = serde_json::to_string_pretty(summary).expect("summary serializes") + "\n";
-    let svg_err = |e: crate::plot::PlotError| OutputError::Write {
+    let svg_err = |e: keepsight_report::plot::PlotError| OutputError::Write {
         path: e.path.into(),
         reason: e.reason,
     };
