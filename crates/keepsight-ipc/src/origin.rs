@@ -123,7 +123,8 @@ impl Credentials {
 }
 
 /// A subscriber's admission check: admits samples carrying the run's token, counts the
-/// others and warns once per topic.
+/// others and warns once per topic. A subscriber without a token (an observer outside the
+/// run) admits every sample.
 #[derive(Debug)]
 pub(crate) struct Admission {
     expected: [u64; 2],
@@ -143,7 +144,10 @@ impl Admission {
     /// Whether a sample with header `origin` may be handed to the service; counts (and on
     /// the first one, logs) samples that may not.
     pub(crate) fn admit(&self, topic: &str, origin: &SampleOrigin) -> bool {
-        if admits(self.expected, origin) {
+        // A process started without a run token is an observer outside the run (a user's
+        // node, a monitoring tool): it reads everything, and what it publishes carries no
+        // token, so the run's own services drop it.
+        if self.expected == RunToken::NONE.words() || admits(self.expected, origin) {
             return true;
         }
         self.rejected.fetch_add(1, Ordering::Relaxed);
@@ -171,6 +175,22 @@ pub fn admits(expected: [u64; 2], origin: &SampleOrigin) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_observer_without_a_token_reads_everything_and_a_run_service_only_its_run() {
+        let run = RunToken::generate().unwrap();
+        let stray = SampleOrigin::default();
+        let ours = SampleOrigin {
+            run_token: run.words(),
+            ..SampleOrigin::default()
+        };
+        let observer = Admission::new(RunToken::NONE);
+        assert!(observer.admit("t", &stray) && observer.admit("t", &ours));
+        let service = Admission::new(run);
+        assert!(service.admit("t", &ours));
+        assert!(!service.admit("t", &stray));
+        assert_eq!(service.rejected(), 1);
+    }
 
     #[test]
     fn tokens_round_trip_and_differ() {

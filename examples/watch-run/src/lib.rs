@@ -5,7 +5,7 @@
 //! What a node needs, and nothing more:
 //!
 //! 1. the run's namespace: [`keepsight_ipc::RunNamespace::new`] with the run id (the run's
-//!    directory name under `$KEEPSIGHT_IPC_DIR`, default `/tmp/keepsight`); [`live_runs`]
+//!    directory name under `$KEEPSIGHT_IPC_DIR`, default `/tmp/keepsight-<uid>`); [`live_runs`]
 //!    lists the runs that have a live process;
 //! 2. a node in it: [`keepsight_ipc::Participant::join`], which also checks that this build
 //!    has the same iceoryx2 version and message layouts as the run;
@@ -16,16 +16,13 @@
 //!
 //! The pure parts (choosing the run, formatting a line) live here; `main.rs` is the wiring.
 
-use keepsight_ipc::{DEFAULT_IPC_BASE, IPC_BASE_ENV, RunNamespace};
+use keepsight_ipc::{IPC_BASE_ENV, RunNamespace};
 use keepsight_msgs::{ControlStatus, PlantState};
 use std::path::{Path, PathBuf};
 
-/// The base directory of run namespaces: `$KEEPSIGHT_IPC_DIR`, else `/tmp/keepsight`.
-pub fn ipc_base() -> PathBuf {
-    std::env::var_os(IPC_BASE_ENV)
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(DEFAULT_IPC_BASE))
-}
+/// The base directory of run namespaces: `$KEEPSIGHT_IPC_DIR`, else this user's
+/// `/tmp/keepsight-<uid>` (the same rule `keepsight run` follows).
+pub use keepsight_ipc::ipc_base;
 
 /// The run ids under `base` that have at least one live iceoryx2 node, sorted.
 pub fn live_runs(base: &Path) -> Vec<String> {

@@ -20,7 +20,7 @@ use std::time::{Duration, Instant};
 #[derive(Parser, Debug)]
 #[command(name = "keepsight-example-watch", version)]
 struct Args {
-    /// The run to join (its directory name under $KEEPSIGHT_IPC_DIR, default /tmp/keepsight);
+    /// The run to join (its directory name under $KEEPSIGHT_IPC_DIR, default /tmp/keepsight-<uid>);
     /// without it, the only live run there.
     #[arg(long)]
     run_id: Option<String>,
