@@ -18,7 +18,7 @@
 
 use keepsight_ipc::{IPC_BASE_ENV, RunNamespace};
 use keepsight_msgs::{ControlStatus, PlantState};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// The base directory of run namespaces: `$KEEPSIGHT_IPC_DIR`, else this user's
 /// `/tmp/keepsight-<uid>` (the same rule `keepsight run` follows).
