@@ -6,7 +6,7 @@
 
 use super::CliError;
 use clap::Args;
-use keepsight_camera::{record_synthetic, requests_for_trajectory};
+use keepsight_camera::{RecordingFormat, record_synthetic, requests_for_trajectory};
 use keepsight_config::ConfigError;
 use keepsight_msgs::Pose2;
 use std::path::{Path, PathBuf};
