@@ -246,9 +246,23 @@ fn check_record(dir: &Path, exit: Option<i32>) -> Vec<String> {
         }
     }
     if let Ok(text) = std::fs::read_to_string(dir.join("latency.csv")) {
+        // A frame is identified by its camera epoch (restarts) and its sequence number.
+        let header: Vec<&str> = text.lines().next().unwrap_or("").split(',').collect();
+        let col = |name: &str| header.iter().position(|h| *h == name);
+        let (Some(epoch), Some(seq)) = (col("frame_epoch"), col("frame_seq")) else {
+            problems.push(format!(
+                "latency.csv: header lacks frame_epoch/frame_seq: {header:?}"
+            ));
+            return problems;
+        };
         let mut ids = std::collections::HashSet::new();
         for line in text.lines().skip(1) {
-            let id = line.split(',').next().unwrap_or("").to_owned();
+            let f: Vec<&str> = line.split(',').collect();
+            let id = format!(
+                "{}/{}",
+                f.get(epoch).unwrap_or(&""),
+                f.get(seq).unwrap_or(&"")
+            );
             if !ids.insert(id.clone()) {
                 problems.push(format!("latency.csv: frame `{id}` appears twice"));
                 break;

@@ -180,7 +180,8 @@ fn sweep_runs_the_vision_sensing_chain_in_process() {
         "--grid",
         "2",
         "--out",
-        dir.path().to_str().unwrap(),
+        // Its own directory: keepsight refuses an --out that holds files it did not write.
+        dir.path().join("sweep").to_str().unwrap(),
     ]);
     assert_eq!(
         out.status.code(),
@@ -188,7 +189,7 @@ fn sweep_runs_the_vision_sensing_chain_in_process() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let csv = std::fs::read_to_string(dir.path().join("sweep.csv")).unwrap();
+    let csv = std::fs::read_to_string(dir.path().join("sweep").join("sweep.csv")).unwrap();
     let converged = csv
         .lines()
         .skip(1)
@@ -234,7 +235,8 @@ fn teach_saves_goal_features_the_estimator_accepts() {
         "--set",
         &set,
         "--out",
-        dir.path().to_str().unwrap(),
+        // Its own directory: keepsight refuses an --out that holds files it did not write.
+        dir.path().join("sweep").to_str().unwrap(),
     ]);
     assert_eq!(
         out.status.code(),
@@ -242,7 +244,7 @@ fn teach_saves_goal_features_the_estimator_accepts() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let csv = std::fs::read_to_string(dir.path().join("sweep.csv")).unwrap();
+    let csv = std::fs::read_to_string(dir.path().join("sweep").join("sweep.csv")).unwrap();
     assert_eq!(
         csv.lines().nth(1).unwrap().split(',').nth(3),
         Some("true"),
