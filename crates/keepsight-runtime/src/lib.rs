@@ -16,7 +16,7 @@
 //! ```
 
 mod locate;
-pub mod supervisor_state;
+pub mod process_state;
 
 use keepsight_config::{Config, ConfigError};
 use keepsight_ipc::{Participant, RunNamespace};

@@ -205,13 +205,11 @@ fn radial_mode_rejects_a_small_theta_error_and_steers_back() {
 
 #[test]
 fn final_rotation_dead_reckons_when_the_goal_heading_hides_the_landmark() {
-    let cfg = config(
-        "ideal",
-        &[
-            "scenario.goal={x=-1.2,y=0.0,psi_deg=90}",
-            "scenario.start={x=-1.2,y=0.0,psi_deg=0}",
-        ],
-    );
+    let mut cfg = config("ideal", &["scenario.start={x=-1.2,y=0.0,psi_deg=0}"]);
+    // A config may not ask for such a goal (validation keeps the landmark in view at the
+    // goal), but the landmark can still be lost during the final rotation (an occlusion, a
+    // dead LED): the controller must then finish the turn by dead reckoning.
+    cfg.scenario.goal.psi_deg = 90.0;
     let mut c = Controller::new(&cfg);
     let out = c.update(&measure(&cfg, &pose(1.2, 180.0, 0.0)), 0.0);
     assert_eq!(out.mode, ControlMode::FinalRotation);

@@ -27,6 +27,7 @@ use recorder::Recorder;
 use report::{AppliedTuning, FaultReport, Summary};
 use restart::{Decision, Exit, RestartTracker};
 use services::{ServiceKind, locate_binary};
+use keepsight_runtime::process_state::RunState;
 use std::collections::BTreeMap;
 use std::io::{IsTerminal, Write};
 use std::ops::ControlFlow;
@@ -756,11 +757,15 @@ fn check_node_liveness(ns: &RunNamespace, services: &mut [Supervised]) {
 
 /// Shortest hang timeout, ms (a heartbeat is written at least every 200 ms).
 const HANG_TIMEOUT_MIN_MS: f64 = 500.0;
+/// How long a service stopped by a signal (SIGSTOP; not a debugger) may stay silent before
+/// it counts as hung.
+const STOPPED_GRACE_NS: u64 = 5_000_000_000;
 /// A gap this long between two of the supervisor's own ticks means it was not running.
 const SUPERVISOR_GAP: Duration = Duration::from_secs(1);
 
 /// A ready service whose heartbeat (see [`keepsight_ipc::heartbeat`]) is older than
-/// `timeout_ns` is hung (stopped, stuck in a callback, held by a debugger): kill it with
+/// `timeout_ns` (stuck in a callback), or [`STOPPED_GRACE_NS`] when it is stopped by a
+/// signal, is hung; one that a debugger holds is not judged. Kill a hung one with
 /// SIGKILL so its restart policy applies, as for a dead one. Time before `watching_since_ns`
 /// (when the supervisor itself was not running) does not count.
 fn check_heartbeats(
@@ -775,7 +780,15 @@ fn check_heartbeats(
         let beat =
             heartbeat::read(&keepsight_runtime::heartbeat_file(ns, s.kind.name())).unwrap_or(0);
         let since = beat.max(watching_since_ns).max(s.ready_since_ns);
-        if now.saturating_sub(since) > timeout_ns {
+        // A debugger holding the service is deliberate: never hung. A service stopped by a
+        // signal (SIGSTOP) gets a longer grace, so a short stop and continue costs nothing
+        // while one stopped for good is still restarted.
+        let limit_ns = match keepsight_runtime::process_state::run_state(child.id()) {
+            Some(RunState::Traced) => continue,
+            Some(RunState::Stopped) => timeout_ns.max(STOPPED_GRACE_NS),
+            _ => timeout_ns,
+        };
+        if now.saturating_sub(since) > limit_ns {
             tracing::error!(
                 service = s.kind.name(),
                 pid = child.id(),
