@@ -135,3 +135,13 @@ pub fn simulate(config: &Config) -> Result<SimRun, EngineError> {
     run.wall_time_s = wall.elapsed().as_secs_f64();
     Ok(run)
 }
+
+/// Runs `config` with its configured sensor and evaluates it.
+pub fn evaluate_run(config: &Config, run: &SimRun) -> RunMetrics {
+    crate::metrics::evaluate(
+        &run.rows,
+        &config.scenario.goal.to_pose(),
+        run.goal_reached,
+        &crate::metrics::ConvergenceThresholds::for_config(config),
+    )
+}

@@ -6,14 +6,14 @@
 //! binary (`main.rs` and `cli/`, one module per subcommand).
 
 pub mod closed_loop;
-pub mod metrics;
 pub mod output;
 pub mod plot;
 pub mod run;
 pub mod sweep;
-pub mod trajectory;
 
 pub use closed_loop::{SimRun, simulate};
+pub use keepsight_report::{metrics, trajectory};
 pub use keepsight_tuning as tuning;
-pub use metrics::{ConvergenceThresholds, RunMetrics, evaluate, evaluate_run};
+pub use closed_loop::evaluate_run;
+pub use metrics::{ConvergenceThresholds, RunMetrics, evaluate};
 pub use trajectory::{TrajectoryRow, write_trajectory_csv};

@@ -4,7 +4,7 @@
 
 pub mod fault;
 pub mod figures;
-pub mod frames;
+pub use keepsight_report::frames;
 pub mod in_process;
 pub mod latency;
 pub mod process;

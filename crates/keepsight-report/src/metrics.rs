@@ -159,15 +159,6 @@ pub fn evaluate_final(
     }
 }
 
-/// Runs `config` with its configured sensor and evaluates it.
-pub fn evaluate_run(config: &Config, run: &crate::closed_loop::SimRun) -> RunMetrics {
-    evaluate(
-        &run.rows,
-        &config.scenario.goal.to_pose(),
-        run.goal_reached,
-        &ConvergenceThresholds::for_config(config),
-    )
-}
 
 #[cfg(test)]
 mod tests {
