@@ -159,7 +159,6 @@ pub fn evaluate_final(
     }
 }
 
-
 #[cfg(test)]
 mod tests {
     use super::*;

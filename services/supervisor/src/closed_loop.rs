@@ -137,7 +137,7 @@ pub fn simulate(config: &Config) -> Result<SimRun, EngineError> {
 }
 
 /// Runs `config` with its configured sensor and evaluates it.
-pub fn evaluate_run(config: &Config, run: &SimRun) -> RunMetrics {
+pub fn evaluate_run(config: &Config, run: &SimRun) -> crate::metrics::RunMetrics {
     crate::metrics::evaluate(
         &run.rows,
         &config.scenario.goal.to_pose(),

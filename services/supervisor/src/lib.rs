@@ -11,9 +11,9 @@ pub mod plot;
 pub mod run;
 pub mod sweep;
 
+pub use closed_loop::evaluate_run;
 pub use closed_loop::{SimRun, simulate};
 pub use keepsight_report::{metrics, trajectory};
 pub use keepsight_tuning as tuning;
-pub use closed_loop::evaluate_run;
 pub use metrics::{ConvergenceThresholds, RunMetrics, evaluate};
 pub use trajectory::{TrajectoryRow, write_trajectory_csv};

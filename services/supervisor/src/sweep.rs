@@ -1,8 +1,9 @@
 //! `keepsight sweep`: many start poses through the in-process loop (`keepsight-engine`, no
 //! IPC), one row each.
 
+use crate::closed_loop::evaluate_run;
 use crate::closed_loop::simulate;
-use crate::metrics::{RunMetrics, evaluate_run};
+use crate::metrics::RunMetrics;
 use keepsight_config::{Config, ConfigError, PoseConfig};
 use keepsight_engine::{Engine, EngineError};
 use keepsight_geometry::Polar;
