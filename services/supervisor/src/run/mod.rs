@@ -22,12 +22,12 @@ use keepsight_ipc::{
     signals,
 };
 use keepsight_msgs::{ControlStatus, PlantState, PoseEstimate, VelocityCommand, topics};
+use keepsight_runtime::process_state::RunState;
 use process::Launch;
 use recorder::Recorder;
 use report::{AppliedTuning, FaultReport, Summary};
 use restart::{Decision, Exit, RestartTracker};
 use services::{ServiceKind, locate_binary};
-use keepsight_runtime::process_state::RunState;
 use std::collections::BTreeMap;
 use std::io::{IsTerminal, Write};
 use std::ops::ControlFlow;
