@@ -317,6 +317,16 @@ fn supervise(
     let mut progress = Progress::new(config.supervisor.progress);
     let deadline = keepsight_config::duration_from_ms(config.supervisor.topic_deadline_ms);
     let mut stop: Option<StopReason> = None;
+    // When the goal was first reported reached, and how long to record after it: three
+    // camera periods in realtime (the frames that carry the `done` command to the plant and
+    // back), none in lockstep (its frames come far faster than the supervisor's tick).
+    let mut goal_seen_at: Option<Instant> = None;
+    let goal_record_grace = match config.scenario.timing {
+        keepsight_config::Timing::Realtime => {
+            keepsight_config::duration_from_s(3.0 / config.camera.fps)
+        }
+        keepsight_config::Timing::Lockstep => Duration::ZERO,
+    };
     // Deadline misses in a row per input (reset when it delivers), for warnings and stalls.
     let mut silent_periods = [0u32; 4];
     let mut last_liveness = Instant::now();
@@ -385,7 +395,12 @@ fn supervise(
                     stop = Some(reason);
                 }
                 if recorder.status.is_some_and(|s| s.goal_reached) {
-                    stop = Some(StopReason::GoalReached);
+                    // The status can arrive before the plant state that applies the `done`
+                    // command (realtime): record a little longer so the record ends there.
+                    let seen = *goal_seen_at.get_or_insert_with(Instant::now);
+                    if seen.elapsed() >= goal_record_grace {
+                        stop = Some(StopReason::GoalReached);
+                    }
                 } else if t_s >= config.scenario.time_limit_s {
                     stop = Some(StopReason::TimeLimit);
                 }
