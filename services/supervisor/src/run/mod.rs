@@ -352,27 +352,36 @@ fn supervise(
         }
         match wake {
             Wake::Data(0) => {
-                let _ = states.drain(|s| {
-                    recorder.on_state(s);
-                    fire_faults(&mut faults, &mut services, s, recorder.scenario_time_s());
-                    for f in faults.iter_mut() {
-                        f.observe(s);
-                    }
-                });
+                log_receive_error(
+                    states.topic(),
+                    states.drain(|s| {
+                        recorder.on_state(s);
+                        fire_faults(&mut faults, &mut services, s, recorder.scenario_time_s());
+                        for f in faults.iter_mut() {
+                            f.observe(s);
+                        }
+                    }),
+                );
             }
             Wake::Data(1) => {
-                let _ = commands.drain_with_origin(|c, o| recorder.on_command(c, o));
+                log_receive_error(
+                    commands.topic(),
+                    commands.drain_with_origin(|c, o| recorder.on_command(c, o)),
+                );
             }
             Wake::Data(2) => {
-                let _ = poses.drain_with_origin(|p, o| {
-                    if let Some(m) = missed_frames.as_mut() {
-                        m.observe(p.frame_seq, p.capture_time_ns);
-                    }
-                    recorder.on_pose(p, o)
-                });
+                log_receive_error(
+                    poses.topic(),
+                    poses.drain_with_origin(|p, o| {
+                        if let Some(m) = missed_frames.as_mut() {
+                            m.observe(p.frame_seq, p.capture_time_ns);
+                        }
+                        recorder.on_pose(p, o)
+                    }),
+                );
             }
             Wake::Data(_) => {
-                let _ = status.drain(|s| recorder.on_status(s));
+                log_receive_error(status.topic(), status.drain(|s| recorder.on_status(s)));
             }
             Wake::Tick => {
                 if signals::take_suspend_request() {
@@ -452,15 +461,21 @@ fn supervise(
     progress.finish();
     stop_all(&mut services);
     // Pick up what arrived while stopping.
-    let _ = states.drain(|s| recorder.on_state(s));
-    let _ = commands.drain_with_origin(|c, o| recorder.on_command(c, o));
-    let _ = poses.drain_with_origin(|p, o| {
-        if let Some(m) = missed_frames.as_mut() {
-            m.observe(p.frame_seq, p.capture_time_ns);
-        }
-        recorder.on_pose(p, o)
-    });
-    let _ = status.drain(|s| recorder.on_status(s));
+    log_receive_error(states.topic(), states.drain(|s| recorder.on_state(s)));
+    log_receive_error(
+        commands.topic(),
+        commands.drain_with_origin(|c, o| recorder.on_command(c, o)),
+    );
+    log_receive_error(
+        poses.topic(),
+        poses.drain_with_origin(|p, o| {
+            if let Some(m) = missed_frames.as_mut() {
+                m.observe(p.frame_seq, p.capture_time_ns);
+            }
+            recorder.on_pose(p, o)
+        }),
+    );
+    log_receive_error(status.topic(), status.drain(|s| recorder.on_status(s)));
     recorder.note_rejected(states.topic(), states.rejected());
     recorder.note_rejected(commands.topic(), commands.rejected());
     recorder.note_rejected(poses.topic(), poses.rejected());
@@ -518,6 +533,14 @@ fn supervise(
         );
     }
     write_outputs(&request.out_dir, config, &rows, &recorder, summary)
+}
+
+/// Logs a failed receive (an IPC error, not a lost sample) with its topic and cause: the
+/// record may miss what that drain would have delivered, and the log says so.
+fn log_receive_error(topic: &str, result: Result<usize, keepsight_ipc::IpcError>) {
+    if let Err(e) = result {
+        tracing::error!(topic, error = %e, "receiving failed; the record may miss samples of this topic");
+    }
 }
 
 /// Readies `--out` before anything starts: a reused one loses what an earlier run wrote there
