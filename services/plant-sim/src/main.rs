@@ -99,7 +99,9 @@ fn lockstep(
             // would overflow and the record lose states (looked at every 16 steps, far
             // within the queues). Lockstep time does not move
             // meanwhile, so the result is the same however long the stop lasts.
-            while plant.frame() % 16 == 0 && keepsight_runtime::process_state::parent_stopped() {
+            while plant.frame().is_multiple_of(16)
+                && keepsight_runtime::process_state::parent_stopped()
+            {
                 keepsight_ipc::heartbeat::beat();
                 std::thread::sleep(SUPERVISOR_STOPPED_POLL);
             }
