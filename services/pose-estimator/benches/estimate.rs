@@ -5,6 +5,9 @@
 //! Besides criterion's statistics of the batch means, each benchmark prints the median and
 //! 99th percentile of single calls (timed one by one in `iter_custom`).
 
+// `criterion_group!` and `criterion_main!` generate functions without doc comments.
+#![allow(missing_docs)]
+
 use criterion::{Criterion, criterion_group, criterion_main};
 use keepsight_camera::{FrameRequest, SyntheticCamera};
 use keepsight_config::Config;
