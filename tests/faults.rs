@@ -72,29 +72,7 @@ fn killed_camera_makes_the_controller_hold() {
 #[test]
 fn killed_supervisor_leaves_no_process_and_the_next_run_cleans_up() {
     let sb = Sandbox::new();
-    let out = sb.out.path().join("killed");
-    let mut sup = sb
-        .keepsight()
-        .args(["run", PAPER, "--out"])
-        .arg(&out)
-        .args(["--set", REALTIME, "--set", "supervisor.progress=false"])
-        .stderr(std::process::Stdio::null())
-        .spawn()
-        .unwrap();
-    // Wait until the run's namespace shows all four services ready.
-    let deadline = Instant::now() + Duration::from_secs(20);
-    let run_dir = loop {
-        let ready = std::fs::read_dir(sb.ipc.path())
-            .unwrap()
-            .flatten()
-            .map(|e| e.path())
-            .find(|p| std::fs::read_dir(p.join("ready")).is_ok_and(|d| d.count() == 4));
-        if let Some(dir) = ready {
-            break dir;
-        }
-        assert!(Instant::now() < deadline, "services did not become ready");
-        std::thread::sleep(Duration::from_millis(50));
-    };
+    let (mut sup, run_dir) = sb.spawn_ready_realtime_run("killed", PAPER, Duration::from_secs(20));
     let run_id = run_dir.file_name().unwrap().to_string_lossy().into_owned();
     assert_eq!(processes_mentioning(&run_id).len(), 4, "four services run");
     sup.kill().unwrap();

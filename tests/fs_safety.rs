@@ -11,7 +11,6 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 const PAPER: &str = "configs/paper.toml";
-const REALTIME: &str = "scenario.timing=\"realtime\"";
 const NOBODY: u32 = 65534;
 
 /// Sets the access and modification time of `path` (not following a symlink) `age_s` into
@@ -211,28 +210,7 @@ impl Drop for Mapping {
 #[test]
 fn nothing_is_writable_by_others_and_a_killed_runs_shared_memory_is_reclaimed() {
     let sb = Sandbox::new();
-    let out = sb.out.path().join("killed");
-    let mut sup = sb
-        .keepsight()
-        .args(["run", PAPER, "--out"])
-        .arg(&out)
-        .args(["--set", REALTIME, "--set", "supervisor.progress=false"])
-        .stderr(std::process::Stdio::null())
-        .spawn()
-        .unwrap();
-    let deadline = Instant::now() + Duration::from_secs(30);
-    let run_dir = loop {
-        let ready = std::fs::read_dir(sb.ipc.path())
-            .unwrap()
-            .flatten()
-            .map(|e| e.path())
-            .find(|p| std::fs::read_dir(p.join("ready")).is_ok_and(|d| d.count() == 4));
-        if let Some(dir) = ready {
-            break dir;
-        }
-        assert!(Instant::now() < deadline, "services did not become ready");
-        std::thread::sleep(Duration::from_millis(50));
-    };
+    let (mut sup, run_dir) = sb.spawn_ready_realtime_run("killed", PAPER, Duration::from_secs(30));
     let run_id = run_dir.file_name().unwrap().to_string_lossy().into_owned();
     let prefix = format!("ks_{run_id}_");
 

@@ -62,6 +62,46 @@ impl Sandbox {
         RunResult { dir, output }
     }
 
+    /// Starts a realtime `keepsight run CONFIG --out <out>/<name>` in the background and
+    /// waits until all four services of its namespace are ready; returns the supervisor's
+    /// process and the run's root directory.
+    // The child is returned to the caller, who waits for it; on a timeout it is killed and
+    // reaped here. Clippy cannot follow the return.
+    #[allow(clippy::zombie_processes)]
+    pub fn spawn_ready_realtime_run(
+        &self,
+        name: &str,
+        config: &str,
+        timeout: std::time::Duration,
+    ) -> (std::process::Child, PathBuf) {
+        let mut child = self
+            .keepsight()
+            .args(["run", config, "--out"])
+            .arg(self.out.path().join(name))
+            .args(["--set", "scenario.timing=\"realtime\""])
+            .args(["--set", "supervisor.progress=false"])
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap();
+        let deadline = std::time::Instant::now() + timeout;
+        loop {
+            let ready = std::fs::read_dir(self.ipc.path())
+                .unwrap()
+                .flatten()
+                .map(|e| e.path())
+                .find(|p| std::fs::read_dir(p.join("ready")).is_ok_and(|d| d.count() == 4));
+            if let Some(dir) = ready {
+                return (child, dir);
+            }
+            if std::time::Instant::now() >= deadline {
+                let _ = child.kill();
+                let _ = child.wait();
+                panic!("services did not become ready within {timeout:?}");
+            }
+            std::thread::sleep(std::time::Duration::from_millis(50));
+        }
+    }
+
     /// Shared-memory files and namespace directories the sandbox's runs left behind.
     pub fn leftovers(&self) -> Vec<PathBuf> {
         let mut left: Vec<PathBuf> = std::fs::read_dir(self.ipc.path())
