@@ -80,9 +80,15 @@ fn run(ctx: &ServiceContext) -> Result<(), Failure> {
     let mut source = open_frame_source(cfg).map_err(Failure::bad_input)?;
     let period = Duration::from_nanos(cfg.camera.period_ns());
     let trigger = source.trigger(cfg.scenario.timing, period);
-    // Sources that render from the simulated plant read its state.
+    // Sources that render from a simulated pose read it: the plant simulator's state, or the
+    // motor emulator's true pose behind a motor driver (whose `plant/state` is odometry).
+    let pose_topic = if cfg.emulated() {
+        topics::SIM_TRUTH
+    } else {
+        topics::PLANT_STATE
+    };
     let states: Option<Subscriber<PlantState>> = match cfg.camera.backend {
-        CameraBackend::Synthetic => Some(ctx.participant.subscriber(topics::PLANT_STATE)?),
+        CameraBackend::Synthetic => Some(ctx.participant.subscriber(pose_topic)?),
         CameraBackend::Device | CameraBackend::File => None,
     };
     let poses: Option<Subscriber<PoseEstimate>> = match trigger {

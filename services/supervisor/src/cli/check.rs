@@ -37,7 +37,7 @@ pub fn run(args: &CheckArgs) -> Result<ExitCode, CliError> {
 /// any program, so this shows what a run would really execute.
 fn programs(config: &Config) -> String {
     let mut out = String::from("# programs a run starts:\n");
-    for kind in ServiceKind::ALL {
+    for kind in ServiceKind::of_run(config) {
         let binary = kind.binary(config);
         let resolved = match locate_binary(&binary) {
             Some(path) => std::fs::canonicalize(&path)

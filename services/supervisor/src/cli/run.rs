@@ -40,19 +40,8 @@ pub fn run(args: &RunArgs) -> Result<ExitCode, CliError> {
     let faults = args
         .fault
         .iter()
-        .map(|f| parse_fault(f))
+        .map(|f| parse_fault(f, &config))
         .collect::<Result<Vec<_>, _>>()?;
-    if let Some((text, f)) = args
-        .fault
-        .iter()
-        .zip(&faults)
-        .find(|(_, f)| f.at_s > config.scenario.time_limit_s)
-    {
-        return Err(CliError::BadInput(format!(
-            "--fault: {text}: {} s is after the run ends (scenario.time_limit_s = {} s), so it would never fire",
-            f.at_s, config.scenario.time_limit_s
-        )));
-    }
     if args.out.is_file() {
         return Err(CliError::BadInput(format!(
             "--out: {}: is a file, expected a directory",

@@ -6,12 +6,13 @@
 //! injector), [`stop_policy`] (when the run ends), [`taps`] (what the supervisor records),
 //! [`progress`] (the progress line); [`supervise`] wires them into one wait loop.
 
+pub mod drive_report;
 pub mod error;
 pub mod fault;
 pub mod figures;
 pub use keepsight_report::frames;
 pub mod in_process;
-pub mod latency;
+pub use keepsight_report::latency;
 pub use keepsight_runtime::process;
 pub mod process_set;
 pub mod progress;
@@ -44,7 +45,7 @@ use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 use stop_policy::StopPolicy;
-use taps::{Tap, Taps};
+use taps::Taps;
 
 /// What `keepsight run` was asked to do.
 #[derive(Debug, Clone)]
@@ -106,7 +107,7 @@ fn locate_programs(
     request: &RunRequest,
     config: &Config,
 ) -> Result<Vec<(ServiceKind, PathBuf)>, RunError> {
-    ServiceKind::ALL
+    ServiceKind::of_run(config)
         .into_iter()
         .map(|kind| {
             let binary = kind.binary(config);
@@ -219,7 +220,7 @@ fn supervise(
     let me = Participant::join_with(ns, "supervisor", credentials)
         .map_err(RunError::ipc("joining the run namespace"))?;
     let recording = recording::start(request, config, ns, credentials)?;
-    let taps = Taps::open(&me)?;
+    let taps = Taps::open(&me, config.emulated())?;
     let (tuning, _cpu_latency) = apply_tuning(config);
     let launches = launches(request, ns, &credentials, &tuning, programs);
     let mut processes = ProcessSet::new(ns, &request.config_path, config, launches);
@@ -231,7 +232,14 @@ fn supervise(
     service_manager.ready(ns.run_id());
 
     let mut recorder = Recorder::new(config);
-    let mut faults = FaultInjector::new(&request.faults);
+    let motor_faults = request
+        .faults
+        .iter()
+        .any(|f| f.target == fault::FaultTarget::MotorLink)
+        .then(|| me.publisher(keepsight_msgs::topics::MOTOR_FAULT))
+        .transpose()
+        .map_err(RunError::ipc("opening motor/fault"))?;
+    let mut faults = FaultInjector::new(&request.faults, motor_faults, config.motor.link_outage_s);
     let mut progress = Progress::new(config.supervisor.progress);
     let mut policy = StopPolicy::new(config);
     let deadline = keepsight_config::duration_from_ms(config.supervisor.topic_deadline_ms);
@@ -318,7 +326,7 @@ fn supervise(
     service_manager.stopping();
     processes.stop_all();
     // Pick up what arrived while stopping.
-    for tap in Tap::ALL {
+    for tap in taps.active() {
         taps.drain(tap, &mut recorder, missed_frames.as_mut(), |_, _| {});
     }
     taps.note_rejected(&mut recorder);

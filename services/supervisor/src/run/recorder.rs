@@ -10,6 +10,7 @@
 //! both fields of the command it applies into its state, and CLOCK_MONOTONIC stamps never
 //! repeat across the incarnations of a service (they run one after the other).
 
+use crate::run::drive_report::{DriveReport, LinkLog, TruthTrack};
 use crate::run::latency::{FrameLatency, PipelineLatency};
 use crate::run::taps::Tap;
 use crate::trajectory::TrajectoryRow;
@@ -58,6 +59,9 @@ pub struct Recorder {
     last_pose_frame: Option<u64>,
     command_incarnation: Option<u32>,
     pose_incarnation: Option<u32>,
+    /// The robot's true pose when a motor emulator stands in for it (`sim/truth`).
+    truth: TruthTrack,
+    link: LinkLog,
 }
 
 /// Messages missing from a topic's sequence numbers, as the recorder saw them.
@@ -124,6 +128,7 @@ impl Recorder {
     pub fn on_state(&mut self, s: &PlantState) {
         let t0 = *self.first_time_ns.get_or_insert(s.time_ns);
         self.latest_state = Some(*s);
+        self.link.on_state(s);
         if !self.realtime {
             track_gap(&mut self.last_state_seq, s.seq, &mut self.gaps.plant_states);
         }
@@ -208,6 +213,23 @@ impl Recorder {
         self.latest_state
             .filter(within)
             .or_else(|| self.states.iter().rev().copied().find(within))
+            .map(|s| *self.true_state(&s))
+    }
+
+    /// Records the emulated robot's true pose.
+    pub fn on_truth(&mut self, s: &PlantState) {
+        self.truth.push(s);
+    }
+
+    /// The robot as it really was at state `s`: the emulator's truth at its time when there
+    /// is one (then `s` is odometry), else `s` itself (the plant simulator's state is true).
+    fn true_state<'a>(&'a self, s: &'a PlantState) -> &'a PlantState {
+        self.truth.at(s.time_ns).unwrap_or(s)
+    }
+
+    /// `summary.json`'s `drive` section: link outages and odometry drift (motor driver runs).
+    pub fn drive_report(&self) -> Option<DriveReport> {
+        self.link.report(self.latest_state.as_ref(), &self.truth)
     }
 
     /// Records a controller status.
@@ -262,7 +284,8 @@ impl Recorder {
         &self.states
     }
 
-    /// The trajectory rows: true pose per recorded state, the mode and command the plant was
+    /// The trajectory rows: true pose per recorded state (the emulator's truth at its time
+    /// when the states are a motor driver's odometry), the mode and command the plant was
     /// applying, and the measurement (pose estimate) that command was computed from.
     pub fn rows(&self, config: &Config) -> Vec<TrajectoryRow> {
         let intrinsics = config.camera.intrinsics();
@@ -272,21 +295,24 @@ impl Recorder {
         let t0 = self.first_time_ns.unwrap_or(0);
         self.states
             .iter()
-            .map(|s| {
+            .map(|state| {
+                let s = self.true_state(state);
                 let polar = Polar::of(&s.pose);
-                let cmd = self
-                    .commands
-                    .get(&(s.applied_command_seq, s.applied_command_publish_time_ns));
+                let cmd = self.commands.get(&(
+                    state.applied_command_seq,
+                    state.applied_command_publish_time_ns,
+                ));
                 // The measurement behind the applied command (always recorded before the
                 // state that applies it, so the row does not depend on arrival timing).
-                let pose = self
-                    .poses
-                    .get(&(s.applied_source_frame_seq, s.applied_source_capture_time_ns));
+                let pose = self.poses.get(&(
+                    state.applied_source_frame_seq,
+                    state.applied_source_capture_time_ns,
+                ));
                 let in_view = LedProjection::of(&intrinsics, &landmark, &s.pose).all_in_image;
                 let measured =
                     |f: fn(&PoseEstimate) -> f64| pose.filter(|p| p.valid).map_or(f64::NAN, f);
                 TrajectoryRow {
-                    t_s: s.time_ns.saturating_sub(t0) as f64 * 1e-9,
+                    t_s: state.time_ns.saturating_sub(t0) as f64 * 1e-9,
                     x: s.pose.x_m,
                     y: s.pose.y_m,
                     psi: s.pose.psi_rad,

@@ -82,6 +82,9 @@ pub struct Summary {
     /// was locked (`supervisor.lock_memory`); five-process runs only.
     #[serde(skip_serializing_if = "BTreeMap::is_empty")]
     pub page_faults: BTreeMap<String, keepsight_runtime::os_tuning::PageFaults>,
+    /// Runs with a motor driver: its link outages and odometry drift (absent otherwise).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub drive: Option<crate::run::drive_report::DriveReport>,
 }
 
 /// Latency tuning a run applied: `None` where not requested or not permitted.
@@ -142,6 +145,7 @@ impl Summary {
             foreign_samples_rejected: recorder.foreign_samples_rejected.clone(),
             page_faults: BTreeMap::new(),
             topic_deadline_misses: recorder.deadline_misses.clone(),
+            drive: recorder.drive_report(),
         }
     }
 }
@@ -295,6 +299,26 @@ fn report_md(config: &Config, s: &Summary) -> String {
                 f.resumed_without_stop
             );
         }
+    }
+    if let Some(d) = &s.drive {
+        let drift =
+            |v: Option<f64>, unit: &str| v.map_or("–".into(), |v| format!("{v:.4} {unit}"));
+        let _ = writeln!(
+            md,
+            "\n## Motor driver\n\nplant/state carries {}; serial link outages: {}, down {:.2} s in all \
+             (longest {:.2} s){}; final odometry drift from the truth: {}, {}.",
+            d.pose_source,
+            d.link_outages,
+            d.link_down_s,
+            d.longest_link_down_s,
+            if d.link_down_at_end {
+                ", down at the end"
+            } else {
+                ""
+            },
+            drift(d.odometry_drift_m, "m"),
+            drift(d.odometry_heading_drift_deg, "deg"),
+        );
     }
     md
 }

@@ -1,4 +1,5 @@
-//! The four services the supervisor runs, their binaries and start order.
+//! The services the supervisor runs, their binaries and start order: the four of every run,
+//! and the motor emulator of a run on the serial path without hardware.
 
 use keepsight_config::{Config, RestartConfig};
 
@@ -11,6 +12,9 @@ pub enum ServiceKind {
     PoseEstimator,
     /// `keepsight-camera`.
     Camera,
+    /// `keepsight-motor-emulator`: the motor controller and robot on a pseudo-terminal,
+    /// behind the motor driver (`motor.emulator.enabled`).
+    MotorEmulator,
     /// `keepsight-plant-sim` or the configured motor driver (`plant.service`).
     Plant,
 }
@@ -18,12 +22,22 @@ pub enum ServiceKind {
 impl ServiceKind {
     /// Start order: consumers first, the plant (which starts the clock) last, so no message
     /// of the run is lost and lockstep runs are deterministic.
-    pub const ALL: [ServiceKind; 4] = [
+    /// The emulator starts before the driver, which opens its port.
+    pub const ALL: [ServiceKind; 5] = [
         ServiceKind::Controller,
         ServiceKind::PoseEstimator,
         ServiceKind::Camera,
+        ServiceKind::MotorEmulator,
         ServiceKind::Plant,
     ];
+
+    /// The services a run of `config` starts, in start order.
+    pub fn of_run(config: &Config) -> Vec<ServiceKind> {
+        Self::ALL
+            .into_iter()
+            .filter(|&s| s != ServiceKind::MotorEmulator || config.emulated())
+            .collect()
+    }
 
     /// Name used on the command line (`--fault`), in logs and as the iceoryx2 node name.
     pub const fn name(self) -> &'static str {
@@ -31,6 +45,7 @@ impl ServiceKind {
             ServiceKind::Controller => "controller",
             ServiceKind::PoseEstimator => "pose-estimator",
             ServiceKind::Camera => "camera",
+            ServiceKind::MotorEmulator => "motor-emulator",
             ServiceKind::Plant => "plant",
         }
     }
@@ -49,6 +64,7 @@ impl ServiceKind {
             ServiceKind::Controller => "keepsight-controller".into(),
             ServiceKind::PoseEstimator => "keepsight-pose-estimator".into(),
             ServiceKind::Camera => "keepsight-camera".into(),
+            ServiceKind::MotorEmulator => "keepsight-motor-emulator".into(),
             ServiceKind::Plant => config.plant.binary().to_owned(),
         }
     }
@@ -60,7 +76,8 @@ impl ServiceKind {
             ServiceKind::Controller => &r.controller,
             ServiceKind::PoseEstimator => &r.pose_estimator,
             ServiceKind::Camera => &r.camera,
-            ServiceKind::Plant => &r.plant,
+            // The emulator is the robot: it shares the plant's restart settings.
+            ServiceKind::MotorEmulator | ServiceKind::Plant => &r.plant,
         }
     }
 }

@@ -1,5 +1,6 @@
 //! The topics the supervisor records, each a named [`Tap`] of the wait loop: plant states,
-//! commands, poses and controller status.
+//! commands, poses and controller status, and the robot's true pose when a motor emulator
+//! stands in for it (`sim/truth`: the plant's states are then odometry).
 
 use crate::run::error::RunError;
 use crate::run::frames::FrameSchedule;
@@ -19,10 +20,13 @@ pub enum Tap {
     Poses,
     /// `control/status`.
     Status,
+    /// `sim/truth`: the motor emulator's true pose (emulated runs only).
+    Truth,
 }
 
 impl Tap {
-    /// Every input, in the order the wait loop attaches them.
+    /// The inputs of every run, in the order the wait loop attaches them ([`Tap::Truth`]
+    /// comes after them in emulated runs).
     pub const ALL: [Tap; 4] = [Tap::States, Tap::Commands, Tap::Poses, Tap::Status];
 
     /// The topic this input subscribes.
@@ -32,6 +36,7 @@ impl Tap {
             Tap::Commands => topics::CONTROL_COMMAND.name(),
             Tap::Poses => topics::VISION_POSE.name(),
             Tap::Status => topics::CONTROL_STATUS.name(),
+            Tap::Truth => topics::SIM_TRUTH.name(),
         }
     }
 }
@@ -42,11 +47,12 @@ pub struct Taps {
     commands: Subscriber<VelocityCommand>,
     poses: Subscriber<PoseEstimate>,
     status: Subscriber<ControlStatus>,
+    truth: Option<Subscriber<PlantState>>,
 }
 
 impl Taps {
-    /// Subscribes every tap.
-    pub fn open(me: &Participant) -> Result<Self, RunError> {
+    /// Subscribes every tap; `sim/truth` when `emulated`.
+    pub fn open(me: &Participant, emulated: bool) -> Result<Self, RunError> {
         let failed = RunError::ipc;
         Ok(Taps {
             states: me
@@ -61,17 +67,35 @@ impl Taps {
             status: me
                 .subscriber(topics::CONTROL_STATUS)
                 .map_err(failed("subscribing control/status"))?,
+            truth: emulated
+                .then(|| me.subscriber(topics::SIM_TRUTH))
+                .transpose()
+                .map_err(failed("subscribing sim/truth"))?,
         })
     }
 
-    /// The wait loop's inputs, each reporting a missed `deadline`.
-    pub fn inputs(&self, deadline: Duration) -> [WaitInput<'_, Tap>; 4] {
-        [
+    /// The taps this run has, in attach order.
+    pub fn active(&self) -> Vec<Tap> {
+        let mut taps = Tap::ALL.to_vec();
+        if self.truth.is_some() {
+            taps.push(Tap::Truth);
+        }
+        taps
+    }
+
+    /// The wait loop's inputs, each reporting a missed `deadline` (the truth has none: the
+    /// plant's states already watch the robot side).
+    pub fn inputs(&self, deadline: Duration) -> Vec<WaitInput<'_, Tap>> {
+        let mut inputs = vec![
             WaitInput::with_deadline(Tap::States, &self.states, deadline),
             WaitInput::with_deadline(Tap::Commands, &self.commands, deadline),
             WaitInput::with_deadline(Tap::Poses, &self.poses, deadline),
             WaitInput::with_deadline(Tap::Status, &self.status, deadline),
-        ]
+        ];
+        if let Some(truth) = &self.truth {
+            inputs.push(WaitInput::new(Tap::Truth, truth));
+        }
+        inputs
     }
 
     /// Records everything queued on `tap`; every plant state also goes to `on_state`
@@ -99,6 +123,10 @@ impl Taps {
                 recorder.on_pose(p, o)
             }),
             Tap::Status => self.status.drain(|s| recorder.on_status(s)),
+            Tap::Truth => self
+                .truth
+                .as_ref()
+                .map_or(Ok(0), |t| t.drain(|s| recorder.on_truth(s))),
         };
         log_receive_error(tap.topic_name(), result);
     }
@@ -109,6 +137,9 @@ impl Taps {
         recorder.note_rejected(Tap::Commands.topic_name(), self.commands.rejected());
         recorder.note_rejected(Tap::Poses.topic_name(), self.poses.rejected());
         recorder.note_rejected(Tap::Status.topic_name(), self.status.rejected());
+        if let Some(truth) = &self.truth {
+            recorder.note_rejected(Tap::Truth.topic_name(), truth.rejected());
+        }
     }
 }
 

@@ -1,7 +1,7 @@
 //! Per-hop and end-to-end latency from the stamps every message carries, in HDR histograms
 //! (no outlier is dropped).
 
-use keepsight_report::stats::{NsHistogram, Stats};
+use crate::stats::{NsHistogram, Stats};
 use serde::Serialize;
 
 /// One latency distribution (the shared [`NsHistogram`]), summarized in milliseconds.
