@@ -97,6 +97,9 @@ pub fn init_logging_with(extra: Option<ExtraLayer>) {
         .with(
             tracing_subscriber::fmt::layer()
                 .with_writer(std::io::stderr)
+                // Colour only on a terminal: services log into files (`logs/*.log`), which
+                // must stay plain text for grep, journalctl and the recording's log channel.
+                .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
                 .with_target(false)
                 .with_filter(filter),
         )

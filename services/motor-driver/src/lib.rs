@@ -4,10 +4,13 @@
 //! - [`port`]: opening the port by path, with actionable errors.
 //! - [`link`]: the [`link::MotorLink`] trait and one implementation per protocol.
 //! - [`drive`]: [`drive::MotorDrive`], the [`keepsight_drive::Drive`] over a link.
+//! - [`probe`]: opening the port and proving the controller answers (driver start-up,
+//!   `keepsight doctor`).
 
 pub mod drive;
 pub mod link;
 pub mod port;
+pub mod probe;
 
 use keepsight_config::{MotorConfig, MotorProtocol};
 use keepsight_drive::{DiffDrive, WheelLimits};

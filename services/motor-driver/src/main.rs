@@ -5,16 +5,12 @@ use keepsight_drive::drive::DriveNode;
 use keepsight_drive::{Drive, DriveReading};
 use keepsight_ipc::{WaitInput, Wake, monotonic_ns, try_run_wait_loop};
 use keepsight_motor_driver::drive::{MotorDrive, PortSettings};
-use keepsight_motor_driver::link::MotorLink;
-use keepsight_motor_driver::{geometry, limits, link, port};
+use keepsight_motor_driver::{geometry, limits, probe};
 use keepsight_msgs::{DriveLink, PoseSource, topics};
 use keepsight_runtime::{Failure, ServiceContext};
 use std::ops::ControlFlow;
 use std::process::ExitCode;
 use std::time::Duration;
-
-/// Greetings tried at start-up before the driver gives up on a silent controller.
-const HELLO_ATTEMPTS: u32 = 5;
 
 fn main() -> ExitCode {
     keepsight_runtime::service_main(
@@ -34,10 +30,8 @@ fn run(ctx: &ServiceContext) -> Result<(), Failure> {
         reply_timeout: Duration::from_secs_f64(m.reply_timeout_ms * 1e-3),
         failures_to_down: m.failures_to_down,
     };
-    let mut port = port::open(&settings.path, settings.baud, settings.reply_timeout)
-        .map_err(|e| Failure::bad_input(format!("motor.port: {e}")))?;
-    let mut protocol = link(m);
-    greet(protocol.as_mut(), &mut port, m.protocol.name(), &settings)?;
+    let (port, protocol) =
+        probe::connect(m).map_err(|e| Failure::bad_input(format!("{}: {e}", e.key())))?;
     let states = ctx.participant.publisher(topics::PLANT_STATE)?;
     let commands = ctx.participant.subscriber(topics::CONTROL_COMMAND)?;
     let start = cfg.scenario.start.to_pose();
@@ -64,6 +58,11 @@ fn run(ctx: &ServiceContext) -> Result<(), Failure> {
         match wake {
             Wake::Data(()) => {
                 commands.drain(|c| node.on_command(c, now))?;
+                // To the wire now, not on the next cycle; plant/state stamps the write.
+                let moving = last.v_mps != 0.0 || last.omega_radps != 0.0;
+                if let Err(e) = node.apply_fresh(&mut drive, now, moving, monotonic_ns) {
+                    tracing::debug!(error = %e, "sending the fresh command failed; the cycle retries");
+                }
             }
             Wake::Tick => {
                 let was = last.link;
@@ -88,33 +87,4 @@ fn run(ctx: &ServiceContext) -> Result<(), Failure> {
     }
     tracing::info!(?exit, outages = drive.outages(), "motor driver stopped");
     Ok(())
-}
-
-/// Proves the controller answers, else names the likely cause (baud rate, protocol).
-fn greet(
-    link: &mut dyn MotorLink,
-    port: &mut serialport::TTYPort,
-    protocol: &str,
-    s: &PortSettings,
-) -> Result<(), Failure> {
-    let mut last_error = None;
-    for _ in 0..HELLO_ATTEMPTS {
-        match link.hello(port) {
-            Ok(()) => return Ok(()),
-            Err(e) if e.port_lost() => {
-                return Err(Failure::bad_input(format!("motor.port: {}: {e}", s.path)));
-            }
-            Err(e) => last_error = Some(e),
-            // A RoboClaw drops a packet after a 10 ms pause: the next try starts clean.
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    Err(Failure::bad_input(format!(
-        "motor.baud: the {protocol} controller on {} does not answer at {} baud ({} tries, last: {}); \
-         check motor.baud, motor.protocol and the wiring",
-        s.path,
-        s.baud,
-        HELLO_ATTEMPTS,
-        last_error.map_or_else(|| "nothing".into(), |e| e.to_string())
-    )))
 }

@@ -240,3 +240,102 @@ fn wrong_baud_is_reported() {
         "{err}"
     );
 }
+
+/// `keepsight doctor CONFIG --json` on the rig's config (the emulator seen as real hardware:
+/// `motor.emulator.enabled = false` for doctor), run as `uid` when given; the motor check.
+fn doctor_motor_check(rig: &Rig, port: &std::path::Path, uid: Option<u32>) -> serde_json::Value {
+    // A config every user can read, naming the port by its device.
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::set_permissions(
+        dir.path(),
+        std::os::unix::fs::PermissionsExt::from_mode(0o755),
+    )
+    .unwrap();
+    let config = dir.path().join("robot.toml");
+    std::fs::copy(&rig.config, &config).unwrap();
+    std::fs::set_permissions(&config, std::os::unix::fs::PermissionsExt::from_mode(0o644)).unwrap();
+    let keepsight = keepsight_test_support::binary("keepsight");
+    let mut cmd = match uid {
+        // Another user with no supplementary groups (not tty, not dialout).
+        Some(uid) => {
+            let mut c = std::process::Command::new("setpriv");
+            c.arg(format!("--reuid={uid}"))
+                .arg(format!("--regid={uid}"))
+                .arg("--clear-groups")
+                .arg(&keepsight);
+            c
+        }
+        None => std::process::Command::new(&keepsight),
+    };
+    cmd.arg("doctor")
+        .arg(&config)
+        .args(["--set", "motor.emulator.enabled=false", "--set"])
+        .arg(format!("motor.port=\"{}\"", port.display()))
+        .arg("--json");
+    let out = cmd.output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    let report: serde_json::Value = serde_json::from_str(&text)
+        .unwrap_or_else(|e| panic!("{e}: {text} {}", String::from_utf8_lossy(&out.stderr)));
+    // No camera on this machine: doctor fails overall, but it must have checked the motor.
+    assert_eq!(out.status.code(), Some(1), "{report:#}");
+    report["checks"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|c| c["name"] == "motor-port")
+        .cloned()
+        .unwrap_or_else(|| panic!("no motor-port check: {report:#}"))
+}
+
+#[test]
+fn doctor_asks_the_firmware_and_names_a_wrong_baud_rate() {
+    for protocol in ["arduino", "roboclaw"] {
+        let mut rig = Rig::new(protocol, &[]);
+        rig.start_emulator();
+        let check = doctor_motor_check(&rig, &rig.port, None);
+        assert_eq!(check["status"], "ok", "{check:#}");
+        assert!(
+            check["detail"].as_str().unwrap().contains("answers"),
+            "{check:#}"
+        );
+    }
+    let mut rig = Rig::new("roboclaw", &["motor.emulator.baud=38400"]);
+    rig.start_emulator();
+    let check = doctor_motor_check(&rig, &rig.port, None);
+    assert_eq!(check["status"], "fail", "{check:#}");
+    assert!(
+        check["detail"].as_str().unwrap().starts_with("motor.baud:"),
+        "{check:#}"
+    );
+}
+
+/// Another user (uid 65534, no groups) may not open root's pseudo-terminal: doctor says to
+/// join the `dialout` group. Needs root to switch users; skipped (and says so) otherwise.
+#[test]
+fn doctor_names_the_dialout_group_for_a_port_without_permission() {
+    if unsafe { libc::geteuid() } != 0
+        || std::process::Command::new("setpriv")
+            .arg("--help")
+            .output()
+            .is_err()
+    {
+        eprintln!("skipped: needs root and setpriv (util-linux) to run doctor as another user");
+        return;
+    }
+    let mut rig = Rig::new("arduino", &[]);
+    rig.start_emulator();
+    let device = std::fs::read_link(&rig.port).unwrap();
+    let check = doctor_motor_check(&rig, &device, Some(65534));
+    assert_eq!(check["status"], "fail", "{check:#}");
+    assert!(
+        check["detail"]
+            .as_str()
+            .unwrap()
+            .contains("permission denied"),
+        "{check:#}"
+    );
+    assert!(
+        check["fix"].as_str().unwrap().contains("dialout"),
+        "{check:#}"
+    );
+}

@@ -58,3 +58,51 @@ fn state_carries_provenance_and_counts_up() {
         (PoseSource::Odometry, DriveLink::Up, 2)
     );
 }
+
+/// A drive that notes what it was told (the node's logic only; the serial drive is tested
+/// over a real pseudo-terminal in `keepsight-motor-driver`).
+#[derive(Default)]
+struct Log {
+    applied: Vec<(f64, f64, u64)>,
+    stops: Vec<u64>,
+}
+
+impl Drive for Log {
+    type Error = std::convert::Infallible;
+    fn apply(&mut self, v_mps: f64, omega_radps: f64, now_ns: u64) -> Result<(), Self::Error> {
+        self.applied.push((v_mps, omega_radps, now_ns));
+        Ok(())
+    }
+    fn stop(&mut self, now_ns: u64) -> Result<(), Self::Error> {
+        self.stops.push(now_ns);
+        Ok(())
+    }
+    fn read(&mut self, _now_ns: u64) -> Result<DriveReading, Self::Error> {
+        Ok(DriveReading {
+            link: DriveLink::Up,
+            ..Default::default()
+        })
+    }
+}
+
+#[test]
+fn a_fresh_command_goes_out_at_once_and_is_stamped_when_written() {
+    let mut n = DriveNode::new(1_000);
+    let mut d = Log::default();
+    let last = DriveReading::default();
+    n.on_command(&cmd(3), 100);
+    n.apply_fresh(&mut d, 100, false, || 105).unwrap();
+    assert_eq!(d.applied, vec![(0.2, -0.1, 100)]);
+    // The state says when the command reached the drive.
+    let (s, _, _) = n.cycle(&mut d, 120, &last);
+    assert_eq!((s.applied_command_seq, s.applied_time_ns), (3, 105));
+    // That cycle only read; the next one (no new command) sends the held command again.
+    assert_eq!(d.applied.len(), 1);
+    n.cycle(&mut d, 140, &last);
+    assert_eq!(d.applied.len(), 2);
+    // A stale command is never sent on arrival: the watchdog has expired.
+    n.apply_fresh(&mut d, 2_000, false, || 2_001).unwrap();
+    assert_eq!(d.applied.len(), 2);
+    n.cycle(&mut d, 2_010, &last);
+    assert_eq!(d.stops, vec![2_010]);
+}

@@ -186,6 +186,7 @@ impl FaultInjector {
                 service: f.spec.target.name().to_owned(),
                 at_s: f.spec.at_s,
                 fired: f.fired_at_ns.is_some(),
+                fired_at_ns: f.fired_at_ns,
                 stop_latency_ms: f.stopped_after_ms,
                 resumed_without_stop: f.resumed_without_stop,
             })

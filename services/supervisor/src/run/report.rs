@@ -23,6 +23,9 @@ pub struct FaultReport {
     pub at_s: f64,
     /// Whether the kill happened (the run may have ended before).
     pub fired: bool,
+    /// When it happened: the plant's time (CLOCK_MONOTONIC in realtime runs) of the state
+    /// the fault fired on, ns; compare with a service's own log stamps.
+    pub fired_at_ns: Option<u64>,
     /// Scenario time from the kill until the plant stood still, ms.
     pub stop_latency_ms: Option<f64>,
     /// The service came back and the pipeline resumed before the robot had to stop.
