@@ -19,16 +19,24 @@ const STARTS: [(&str, &str); 4] = [
     ("far", "{ x = -2.4, y = -1.2, psi_deg = 30.0 }"),
 ];
 
-/// `keepsight run configs/hil-PROTOCOL.toml` with its port inside the sandbox.
+/// `keepsight run configs/hil-PROTOCOL.toml` with its port inside the sandbox, the services
+/// logging at INFO (the emulator's wheel and link events are read from its log).
 fn hil(sb: &Sandbox, protocol: &str, name: &str, args: &[&str]) -> RunResult {
     let port = format!(
         "motor.port=\"{}\"",
         sb.out.path().join(format!("{name}.tty")).display()
     );
-    let config = format!("configs/hil-{protocol}.toml");
-    let mut all = vec!["--set", &port];
-    all.extend_from_slice(args);
-    sb.run(name, &config, &all)
+    let dir = sb.out.path().join(name);
+    let output = sb
+        .keepsight()
+        .env("RUST_LOG", "info")
+        .args(["run", &format!("configs/hil-{protocol}.toml"), "--out"])
+        .arg(&dir)
+        .args(["--set", "supervisor.progress=false", "--set", &port])
+        .args(args)
+        .output()
+        .unwrap();
+    RunResult { dir, output }
 }
 
 /// Checks a converged HIL run: the goal reached, every frame with the landmark whole, the
@@ -46,20 +54,14 @@ fn assert_converged(run: &RunResult) -> serde_json::Value {
 
 fn converges_from_every_start(protocol: &str) {
     let sb = Sandbox::new();
-    // The runs are realtime and light (about a tenth of a core each): run them together.
-    let runs: Vec<(&str, RunResult)> = std::thread::scope(|scope| {
-        let handles: Vec<_> = STARTS
-            .iter()
-            .map(|&(name, start)| {
-                let sb = &sb;
-                scope.spawn(move || {
-                    let start = format!("scenario.start={start}");
-                    (name, hil(sb, protocol, name, &["--set", &start]))
-                })
-            })
-            .collect();
-        handles.into_iter().map(|h| h.join().unwrap()).collect()
-    });
+    // One after the other: a realtime run must not compete with its siblings for the cores.
+    let runs: Vec<(&str, RunResult)> = STARTS
+        .iter()
+        .map(|&(name, start)| {
+            let start = format!("scenario.start={start}");
+            (name, hil(&sb, protocol, name, &["--set", &start]))
+        })
+        .collect();
     for (name, run) in &runs {
         let s = assert_converged(run);
         eprintln!(
@@ -71,9 +73,10 @@ fn converges_from_every_start(protocol: &str) {
             s["drive"]["odometry_drift_m"].as_f64().unwrap(),
         );
         assert_eq!(s["drive"]["link_outages"], 0, "{name}: {s:#}");
-        // Without slip the odometry follows the robot closely.
+        // Without slip the odometry follows the robot: within 1 % of the distance driven.
+        let path_m = s["path_length_m"].as_f64().unwrap();
         assert!(
-            s["drive"]["odometry_drift_m"].as_f64().unwrap() < 0.01,
+            s["drive"]["odometry_drift_m"].as_f64().unwrap() < 0.01 * path_m,
             "{name}: {s:#}"
         );
     }

@@ -57,6 +57,9 @@ fn exchange<T>(
     timeout: Duration,
     mut accept: impl FnMut(&[u8]) -> Option<Result<T, DecodeError>>,
 ) -> Result<T, LinkError> {
+    // A reply that came after its exchange timed out (a busy controller, or an emulator that
+    // was not scheduled in time) must not be read as the start of this one's.
+    flush_input(port);
     port.write_all(request)?;
     port.flush()?;
     let deadline = Instant::now() + timeout;

@@ -48,7 +48,9 @@ pub struct LinkLog {
     down_since_ns: Option<u64>,
     down_ns: u64,
     longest_down_ns: u64,
+    first_time_ns: Option<u64>,
     last_time_ns: u64,
+    states: u64,
 }
 
 impl LinkLog {
@@ -58,6 +60,8 @@ impl LinkLog {
             return;
         }
         self.driven = true;
+        self.states += 1;
+        self.first_time_ns.get_or_insert(s.time_ns);
         self.outages = self.outages.max(s.link_outages);
         self.last_time_ns = self.last_time_ns.max(s.time_ns);
         match (s.link, self.down_since_ns) {
@@ -82,8 +86,13 @@ impl LinkLog {
             .down_since_ns
             .map_or(0, |since| self.last_time_ns.saturating_sub(since));
         let drift = odometry.and_then(|o| truth.at(o.time_ns).map(|t| (o, t)));
+        let span_ns = self
+            .first_time_ns
+            .map_or(0, |t0| self.last_time_ns.saturating_sub(t0));
         Some(DriveReport {
             pose_source: "odometry",
+            odometry_rate_hz: (span_ns > 0)
+                .then(|| (self.states - 1) as f64 / (span_ns as f64 * 1e-9)),
             link_outages: self.outages,
             link_down_s: (self.down_ns + open_ns) as f64 * 1e-9,
             longest_link_down_s: self.longest_down_ns.max(open_ns) as f64 * 1e-9,
@@ -104,6 +113,8 @@ impl LinkLog {
 pub struct DriveReport {
     /// What `plant/state` carried: `odometry`.
     pub pose_source: &'static str,
+    /// Odometry states per second the driver published (`null` for fewer than two).
+    pub odometry_rate_hz: Option<f64>,
     /// Times the driver saw its serial link go down.
     pub link_outages: u32,
     /// Time the link was down in all, s (seen from the driver's states).
@@ -149,6 +160,8 @@ mod tests {
         log.on_state(&state(2_500, DriveLink::Up, 2, 0.0));
         let r = log.report(None, &TruthTrack::default()).unwrap();
         assert_eq!(r.link_outages, 2);
+        // Five states over 2.5 s.
+        assert!((r.odometry_rate_hz.unwrap() - 1.6).abs() < 1e-9, "{r:?}");
         assert!((r.link_down_s - 1.7).abs() < 1e-9, "{r:?}");
         assert!((r.longest_link_down_s - 1.2).abs() < 1e-9);
         assert!(!r.link_down_at_end);

@@ -308,9 +308,11 @@ fn report_md(config: &Config, s: &Summary) -> String {
             |v: Option<f64>, unit: &str| v.map_or("–".into(), |v| format!("{v:.4} {unit}"));
         let _ = writeln!(
             md,
-            "\n## Motor driver\n\nplant/state carries {}; serial link outages: {}, down {:.2} s in all \
-             (longest {:.2} s){}; final odometry drift from the truth: {}, {}.",
+            "\n## Motor driver\n\nplant/state carries {} at {} Hz; serial link outages: {}, down {:.2} s in all \
+             (longest {:.2} s){}; final odometry drift from the truth: {}, {}. Command publish to \
+             bytes written on the port: {}.",
             d.pose_source,
+            d.odometry_rate_hz.map_or("–".into(), |r| format!("{r:.1}")),
             d.link_outages,
             d.link_down_s,
             d.longest_link_down_s,
@@ -321,6 +323,10 @@ fn report_md(config: &Config, s: &Summary) -> String {
             },
             drift(d.odometry_drift_m, "m"),
             drift(d.odometry_heading_drift_deg, "deg"),
+            s.latency.command_to_applied.map_or("–".into(), |l| format!(
+                "p50 {:.2} ms, p99 {:.2} ms",
+                l.p50_ms, l.p99_ms
+            )),
         );
     }
     md
