@@ -52,9 +52,9 @@ pub struct DriveNode {
     awaiting_fresh: bool,
     last_link: DriveLink,
     seq: u64,
-    /// The held command went to the drive since the last cycle ([`DriveNode::apply_fresh`]):
-    /// the cycle then only reads.
-    written_since_cycle: bool,
+    /// The held command the drive was last given, `(seq, publish_time_ns)`: the first cycle
+    /// that sends a command stamps its `applied_time_ns`.
+    last_sent: Option<(u64, u64)>,
 }
 
 impl DriveNode {
@@ -66,32 +66,8 @@ impl DriveNode {
             awaiting_fresh: false,
             last_link: DriveLink::None,
             seq: 0,
-            written_since_cycle: false,
+            last_sent: None,
         }
-    }
-
-    /// Sends the command that just arrived to `drive` at once, instead of on the next cycle
-    /// (a serial driver's cycle may be 20 ms away): applies the target at `now_ns` and stamps
-    /// the held command's `applied_time_ns` with `written_at()`, read after the write, so
-    /// `plant/state` tells when the command reached the wire. Does nothing when the target is
-    /// a stop (the cycle stops the drive) or there is no held command.
-    pub fn apply_fresh<D: Drive>(
-        &mut self,
-        drive: &mut D,
-        now_ns: u64,
-        moving: bool,
-        written_at: impl FnOnce() -> u64,
-    ) -> Result<(), D::Error> {
-        let Some((v, w)) = self.target(now_ns, moving) else {
-            return Ok(());
-        };
-        drive.apply(v, w, now_ns)?;
-        let t = written_at();
-        if let Some(h) = self.held.as_mut() {
-            h.applied_time_ns = t;
-        }
-        self.written_since_cycle = true;
-        Ok(())
     }
 
     /// A `control/command` arrived at `now_ns`. One that arrives while the link is down is
@@ -125,11 +101,14 @@ impl DriveNode {
         last: &DriveReading,
     ) -> (PlantState, DriveReading, Option<D::Error>) {
         let moving = last.v_mps != 0.0 || last.omega_radps != 0.0;
-        let written = std::mem::take(&mut self.written_since_cycle);
         let applied = match self.target(now_ns, moving) {
-            // Sent on arrival since the last cycle: the drive has it.
-            Some(_) if written => Ok(()),
-            Some((v, w)) => drive.apply(v, w, now_ns),
+            Some((v, w)) => {
+                let r = drive.apply(v, w, now_ns);
+                if r.is_ok() {
+                    self.stamp_sent(now_ns);
+                }
+                r
+            }
             None => drive.stop(now_ns),
         };
         // Read even after a failed command: the drive decides whether the link is down.
@@ -145,6 +124,19 @@ impl DriveNode {
         };
         self.observe_link(reading.link);
         (self.state(&reading, now_ns), reading, error)
+    }
+
+    /// The held command has just gone to the drive: the first time, its `applied_time_ns`
+    /// becomes `now_ns`, so `plant/state` tells when a command reached the wheels' controller
+    /// (for a serial drive: when its bytes went on the wire), not when it arrived.
+    fn stamp_sent(&mut self, now_ns: u64) {
+        if let Some(h) = self.held.as_mut() {
+            let key = (h.seq, h.publish_time_ns);
+            if self.last_sent != Some(key) {
+                self.last_sent = Some(key);
+                h.applied_time_ns = now_ns;
+            }
+        }
     }
 
     /// Notes the link state: after a loss the held command is no longer applied.

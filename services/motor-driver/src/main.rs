@@ -58,11 +58,6 @@ fn run(ctx: &ServiceContext) -> Result<(), Failure> {
         match wake {
             Wake::Data(()) => {
                 commands.drain(|c| node.on_command(c, now))?;
-                // To the wire now, not on the next cycle; plant/state stamps the write.
-                let moving = last.v_mps != 0.0 || last.omega_radps != 0.0;
-                if let Err(e) = node.apply_fresh(&mut drive, now, moving, monotonic_ns) {
-                    tracing::debug!(error = %e, "sending the fresh command failed; the cycle retries");
-                }
             }
             Wake::Tick => {
                 let was = last.link;

@@ -86,23 +86,19 @@ impl Drive for Log {
 }
 
 #[test]
-fn a_fresh_command_goes_out_at_once_and_is_stamped_when_written() {
+fn the_first_cycle_that_sends_a_command_stamps_it() {
     let mut n = DriveNode::new(1_000);
     let mut d = Log::default();
     let last = DriveReading::default();
     n.on_command(&cmd(3), 100);
-    n.apply_fresh(&mut d, 100, false, || 105).unwrap();
-    assert_eq!(d.applied, vec![(0.2, -0.1, 100)]);
-    // The state says when the command reached the drive.
     let (s, _, _) = n.cycle(&mut d, 120, &last);
-    assert_eq!((s.applied_command_seq, s.applied_time_ns), (3, 105));
-    // That cycle only read; the next one (no new command) sends the held command again.
-    assert_eq!(d.applied.len(), 1);
-    n.cycle(&mut d, 140, &last);
+    assert_eq!(d.applied, vec![(0.2, -0.1, 120)]);
+    assert_eq!((s.applied_command_seq, s.applied_time_ns), (3, 120));
+    // Held and sent again: the stamp stays that of the first send.
+    let (s, _, _) = n.cycle(&mut d, 140, &last);
     assert_eq!(d.applied.len(), 2);
-    // A stale command is never sent on arrival: the watchdog has expired.
-    n.apply_fresh(&mut d, 2_000, false, || 2_001).unwrap();
-    assert_eq!(d.applied.len(), 2);
+    assert_eq!(s.applied_time_ns, 120);
+    // Past the watchdog the drive is stopped, not given the stale command.
     n.cycle(&mut d, 2_010, &last);
     assert_eq!(d.stops, vec![2_010]);
 }
