@@ -10,10 +10,12 @@
 //! RK4.
 
 mod actuation;
+pub mod drive;
 mod integrate;
 mod node;
 
 pub use actuation::{Disturbance, slew};
+pub use drive::SimDrive;
 pub use integrate::{advance, exact_arc, rk4};
 pub use keepsight_drive::{HeldCommand, Watchdog};
 pub use node::LockstepPlant;
@@ -86,6 +88,12 @@ impl Plant {
     pub fn apply_velocity_command(&mut self, cmd: &VelocityCommand, time_ns: u64) {
         self.command = Some(HeldCommand::from_message(cmd, time_ns));
         self.watchdog.feed(time_ns);
+    }
+
+    /// Stands the robot still at once (a drive's emergency stop): both velocities zero.
+    pub fn halt(&mut self) {
+        self.v_mps = 0.0;
+        self.omega_radps = 0.0;
     }
 
     /// Advances the plant by one step of `plant.step_ms`.

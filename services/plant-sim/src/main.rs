@@ -1,8 +1,9 @@
 //! `keepsight-plant-sim`: the simulated unicycle as a service. Subscribes `control/command`,
 //! publishes `plant/state`.
 //!
-//! - `realtime`: steps at `plant.step_ms` on the wall clock (CLOCK_MONOTONIC); every step's
-//!   state is published, listeners are woken every 10 ms.
+//! - `realtime`: the drive kit's loop (`DriveNode` over [`SimDrive`]: held command, watchdog,
+//!   provenance, as in the motor driver), one cycle per `plant.step_ms` on the wall clock
+//!   (CLOCK_MONOTONIC); every step's state is published, listeners are woken every 10 ms.
 //! - `lockstep`: publishes state k, waits for the command computed from frame k (its
 //!   `source_frame_seq`), then advances one camera period and publishes state k + 1. If no
 //!   command arrives within two consecutive [`LOCKSTEP_WAIT`]s of wall time (a service died;
@@ -11,11 +12,13 @@
 //!   (SIGSTOP, a debugger) it does not advance at all.
 
 use keepsight_config::Timing;
+use keepsight_drive::Drive;
+use keepsight_drive::drive::DriveNode;
 use keepsight_ipc::{
     IpcError, LoopExit, Publisher, Subscriber, WaitInput, Wake, monotonic_ns, try_run_wait_loop,
 };
 use keepsight_msgs::{PlantState, VelocityCommand, topics};
-use keepsight_plant_sim::{LockstepPlant, Plant};
+use keepsight_plant_sim::{LockstepPlant, Plant, SimDrive};
 use keepsight_runtime::{Failure, ServiceContext};
 use std::ops::ControlFlow;
 use std::process::ExitCode;
@@ -47,7 +50,7 @@ fn run(ctx: &ServiceContext) -> Result<(), Failure> {
         Timing::Lockstep => lockstep(LockstepPlant::new(cfg), &states, &commands)?,
         Timing::Realtime => {
             let plant = Plant::new(&cfg.plant, cfg.scenario.start.to_pose(), cfg.scenario.seed);
-            realtime(plant, &states, &commands)?
+            realtime(plant, cfg, &states, &commands)?
         }
     };
     tracing::info!(?exit, "plant stopped");
@@ -131,28 +134,37 @@ fn lockstep(
     )
 }
 
+/// The realtime plant: the drive kit's loop ([`DriveNode`]) over the simulated plant, one
+/// cycle per plant step on the wall clock. A command is held on arrival and given to the
+/// plant on the next step, where the watchdog also decides.
 fn realtime(
-    mut plant: Plant,
+    plant: Plant,
+    config: &keepsight_config::Config,
     states: &Publisher<PlantState>,
     commands: &Subscriber<VelocityCommand>,
 ) -> Result<LoopExit, IpcError> {
     let step = Duration::from_nanos(plant.step_ns());
+    let step_ns = plant.step_ns();
     let t0 = monotonic_ns();
-    publish(states, plant.published_state(0, t0), true)?;
+    let mut drive = SimDrive::new(plant, t0, config.plant.watchdog_emergency_stop);
+    let mut node = DriveNode::new((config.plant.watchdog_ms * 1e6).round() as u64);
+    let Ok(mut last) = drive.read(t0);
+    publish(states, node.state(&last, t0), true)?;
+    let mut last_step = 0u64;
     try_run_wait_loop(&[WaitInput::new((), commands)], Some(step), |wake| {
-        let now = monotonic_ns().saturating_sub(t0);
+        let now = monotonic_ns();
         match wake {
             Wake::Data(()) => {
-                plant.advance_to(now);
-                commands.drain(|c| plant.apply_velocity_command(c, now))?;
+                commands.drain(|c| node.on_command(c, now))?;
             }
             Wake::Tick => {
-                let before = plant.time_ns() / plant.step_ns();
-                plant.advance_to(now);
-                let steps = plant.time_ns() / plant.step_ns();
-                if steps > before {
-                    let wake = steps / NOTIFY_EVERY_STEPS != before / NOTIFY_EVERY_STEPS;
-                    publish(states, plant.published_state(steps, t0), wake)?;
+                let steps = now.saturating_sub(t0) / step_ns;
+                if steps > last_step {
+                    let (state, reading, _) = node.cycle(&mut drive, now, &last);
+                    last = reading;
+                    let wake = steps / NOTIFY_EVERY_STEPS != last_step / NOTIFY_EVERY_STEPS;
+                    last_step = steps;
+                    publish(states, state, wake)?;
                 }
             }
             Wake::Deadline(()) | Wake::PublisherDied(()) => {}
