@@ -203,3 +203,37 @@ fn roboclaw_wheels_stop_within_the_watchdog_when_the_controller_dies() {
 fn arduino_wheels_stop_within_the_watchdog_when_the_controller_dies() {
     killed_controller_zeroes_the_wheels("arduino");
 }
+
+#[test]
+fn bad_motor_input_is_one_line_and_exit_2_with_nothing_left_behind() {
+    let sb = Sandbox::new();
+    for (config, args, needle) in [
+        (
+            "configs/hil-roboclaw.toml",
+            vec!["--set", "motor.wheel_base_m=-1"],
+            "motor.wheel_base_m",
+        ),
+        (
+            "configs/hil-arduino.toml",
+            vec!["--set", "motor.protocol=\"canbus\""],
+            "motor.protocol",
+        ),
+        (
+            "configs/paper.toml",
+            vec!["--fault", "motor-link@5"],
+            "needs the motor emulator",
+        ),
+        (
+            "configs/hil-roboclaw.toml",
+            vec!["--fault", "motor-link@500"],
+            "after the run ends",
+        ),
+    ] {
+        let run = sb.run("bad", config, &args);
+        run.assert_exit(2);
+        let err = String::from_utf8_lossy(&run.output.stderr);
+        assert!(err.contains(needle), "{config} {args:?}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{err}");
+    }
+    assert!(sb.leftovers().is_empty(), "{:?}", sb.leftovers());
+}
