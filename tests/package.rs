@@ -19,13 +19,15 @@ fn run(cmd: &mut Command) -> String {
     String::from_utf8_lossy(&out.stdout).into_owned()
 }
 
-const BINARIES: [&str; 8] = [
+const BINARIES: [&str; 10] = [
     "keepsight",
     "keepsight-bench",
     "keepsight-bench-peer",
     "keepsight-camera",
     "keepsight-controller",
     "keepsight-ipc-probe",
+    "keepsight-motor-driver",
+    "keepsight-motor-emulator",
     "keepsight-plant-sim",
     "keepsight-pose-estimator",
 ];
@@ -83,6 +85,8 @@ fn package_builds_installs_runs_and_removes() {
     for f in [
         "./etc/keepsight/paper.toml",
         "./etc/keepsight/real-robot.toml",
+        "./etc/keepsight/hil-roboclaw.toml",
+        "./etc/keepsight/hil-arduino.toml",
         "./lib/systemd/system/keepsight.service",
         "./usr/share/doc/keepsight/deploy.md",
         "./usr/share/doc/keepsight/copyright",
