@@ -26,6 +26,7 @@ pub mod loaded;
 pub mod machine;
 pub mod markdown;
 pub mod model;
+pub mod observed;
 pub mod observer;
 pub mod pipeline;
 pub mod svg;
@@ -130,6 +131,7 @@ impl Plan {
                 },
                 loaded::variants()[0],
                 loaded::variants()[1],
+                observed::variants()[1],
             ],
             pipeline_duration_s: if quick { 3.0 } else { 20.0 },
             compute_frames: if quick { 60 } else { 600 },
@@ -265,9 +267,14 @@ pub fn run(opts: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchFile, Be
             Err(e) => warn(&mut bench, progress, e.to_string()),
         }
     }
-    if let Some(r) = loaded::ratio(&bench.measurements) {
+    let ratios = [
+        ("30fps-loaded", loaded::ratio(&bench.measurements)),
+        ("30fps-observed", observed::ratio(&bench.measurements)),
+    ];
+    for (case, r) in ratios {
+        let Some(r) = r else { continue };
         progress(&format!(
-            "pipeline 30fps-loaded: capture-to-command p99 {}: ratio {:.2}",
+            "pipeline {case}: capture-to-command p99 {}: ratio {:.2}",
             r.params.scheduling.as_deref().unwrap_or(""),
             r.value.unwrap_or(f64::NAN)
         ));
@@ -419,6 +426,9 @@ pub fn expected_ids(plan: &Plan) -> Vec<String> {
     }
     if loaded::variants().iter().all(|l| plan.pipeline.contains(l)) {
         v.push(loaded::ratio_id());
+    }
+    if observed::variants().iter().all(|l| plan.pipeline.contains(l)) {
+        v.push(observed::ratio_id());
     }
     v.extend(ids::COMPUTE_OPS.iter().map(|op| ids::compute(op)));
     v

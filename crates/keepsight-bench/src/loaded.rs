@@ -72,35 +72,54 @@ impl Drop for Hogs {
     }
 }
 
-/// The ratio measurement `pipeline/30fps-loaded/capture_to_command_p99_ratio` (default p99 /
-/// tuned p99) from the measurements of both variants, when both ran.
-pub fn ratio(measurements: &[Measurement]) -> Option<Measurement> {
-    let [default, tuned] = variants().map(|v| v.label());
-    let p99 = |label: &str| {
-        let id = crate::ids::pipeline_hop(label, "capture_to_command");
-        measurements
-            .iter()
-            .find(|m| m.id == id)
-            .and_then(|m| m.stats.as_ref())
-            .map(|s| s.p99)
-    };
-    let (d, t) = (p99(&default)?, p99(&tuned)?);
+/// The p99 of `capture_to_command` of the variant labelled `label`, ns.
+fn p99_of(measurements: &[Measurement], label: &str) -> Option<f64> {
+    let id = crate::ids::pipeline_hop(label, "capture_to_command");
+    measurements
+        .iter()
+        .find(|m| m.id == id)
+        .and_then(|m| m.stats.as_ref())
+        .map(|s| s.p99)
+}
+
+/// A capture-to-command p99 ratio `numerator / denominator` of two variants run in one
+/// bench, as the scalar `id`, when both ran.
+pub fn p99_ratio(
+    measurements: &[Measurement],
+    [numerator, denominator]: [&Variant; 2],
+    id: String,
+    description: &'static str,
+) -> Option<Measurement> {
+    let (n_label, d_label) = (numerator.label(), denominator.label());
+    let (n, d) = (p99_of(measurements, &n_label)?, p99_of(measurements, &d_label)?);
     Some(Measurement::scalar(
-        ratio_id(),
+        id,
         Part::Pipeline,
         "ratio",
-        "capture-to-command p99 under two CPU hogs, default scheduling divided by SCHED_FIFO + cpu_affinity + lock_memory (above 1: the tuning helps)",
+        description,
         Params {
-            fps: Some(30.0),
+            fps: Some(numerator.fps),
             scheduling: Some(format!(
-                "{default} p99 {:.3} ms / {tuned} p99 {:.3} ms",
-                d * 1e-6,
-                t * 1e-6
+                "{n_label} p99 {:.3} ms / {d_label} p99 {:.3} ms",
+                n * 1e-6,
+                d * 1e-6
             )),
             ..Params::default()
         },
-        d / t,
+        n / d,
     ))
+}
+
+/// The ratio measurement `pipeline/30fps-loaded/capture_to_command_p99_ratio` (default p99 /
+/// tuned p99) from the measurements of both variants, when both ran.
+pub fn ratio(measurements: &[Measurement]) -> Option<Measurement> {
+    let [default, tuned] = variants();
+    p99_ratio(
+        measurements,
+        [&default, &tuned],
+        ratio_id(),
+        "capture-to-command p99 under two CPU hogs, default scheduling divided by SCHED_FIFO + cpu_affinity + lock_memory (above 1: the tuning helps)",
+    )
 }
 
 /// Id of the ratio measurement.

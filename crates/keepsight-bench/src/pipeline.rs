@@ -31,6 +31,9 @@ pub struct Variant {
     /// Services pinned to cores (`supervisor.cpu_affinity`) and their memory locked
     /// (`supervisor.lock_memory`).
     pub pin_and_lock: bool,
+    /// `keepsight top` and two `keepsight echo` attached while the run lasts
+    /// ([`crate::observed`]).
+    pub observers: bool,
 }
 
 impl Variant {
@@ -42,14 +45,15 @@ impl Variant {
             cpu_latency_limit_us: None,
             cpu_hogs: 0,
             pin_and_lock: false,
+            observers: false,
         }
     }
 
     /// Label used in measurement ids: `30fps`, `30fps-cpu-poll`, `30fps-rt`, `30fps-loaded`,
-    /// `30fps-loaded-rt`.
+    /// `30fps-loaded-rt`, `30fps-observed`.
     pub fn label(&self) -> String {
         format!(
-            "{}fps{}{}{}",
+            "{}fps{}{}{}{}",
             self.fps,
             if self.cpu_latency_limit_us.is_some() {
                 "-cpu-poll"
@@ -61,7 +65,8 @@ impl Variant {
                 "-rt"
             } else {
                 ""
-            }
+            },
+            if self.observers { "-observed" } else { "" }
         )
     }
 
@@ -81,6 +86,9 @@ impl Variant {
         }
         if self.cpu_hogs > 0 {
             s.push_str(&format!(", {} CPU hogs running", self.cpu_hogs));
+        }
+        if self.observers {
+            s.push_str(", observed by keepsight top and two keepsight echo");
         }
         s
     }
@@ -240,9 +248,15 @@ pub fn run(
     let _hogs = crate::loaded::Hogs::start(req.variant.cpu_hogs);
     let (status, counted) = std::thread::scope(|scope| {
         let observer = scope.spawn(|| observer::observe(&req.ipc_base, credentials, window, &stop));
+        let observed = req.variant.observers.then(|| {
+            scope.spawn(|| crate::observed::Observers::attach(&req.exe, &req.ipc_base, &stop))
+        });
         let status = wait_child(&mut cmd, req, started, progress);
         stop.store(true, Ordering::Relaxed);
         let counted = observer.join().expect("observer thread does not panic");
+        if let Some(o) = observed {
+            drop(o.join().expect("the observers' thread does not panic"));
+        }
         (status, counted)
     });
     let code = status.map_err(fail)?;

@@ -4,7 +4,7 @@
 
 use crate::capture::CaptureRequest;
 use crate::channels::{Channel, encode_foxglove};
-use crate::writer::{RecordingWriter, WriteError};
+use crate::writer::{ChannelSink, RecordingWriter, WriteError};
 use crate::{raw, scene};
 use foxglove::messages::log::Level;
 use keepsight_config::{Config, FrameStorage};
@@ -116,7 +116,7 @@ impl Encoder {
         }
     }
 
-    fn advance(&mut self, w: &mut RecordingWriter, t_ns: u64) -> Result<(), WriteError> {
+    fn advance(&mut self, w: &mut impl ChannelSink, t_ns: u64) -> Result<(), WriteError> {
         if t_ns != u64::MAX {
             self.now_ns = self.now_ns.max(t_ns);
         }
@@ -147,7 +147,7 @@ impl Encoder {
     }
 
     fn json(
-        w: &mut RecordingWriter,
+        w: &mut impl ChannelSink,
         c: Channel,
         t: u64,
         p: u64,
@@ -156,8 +156,8 @@ impl Encoder {
         w.write(c, t, p, v.to_string().as_bytes())
     }
 
-    /// Writes one item.
-    pub fn write(&mut self, w: &mut RecordingWriter, item: Item) -> Result<(), WriteError> {
+    /// Writes one item (to the recording, or to a live view: any [`ChannelSink`]).
+    pub fn write(&mut self, w: &mut impl ChannelSink, item: Item) -> Result<(), WriteError> {
         match item {
             Item::Frame { header: h, pixels } => {
                 self.queued_frames.fetch_sub(1, Ordering::Relaxed);
@@ -282,7 +282,7 @@ impl Encoder {
                 let log = scene::log(t, level, &name, message);
                 w.write(channel, t, t, &encode_foxglove(&log))?;
             }
-            Item::Finish { frames_dropped } => self.write_end(w, frames_dropped)?,
+            Item::Finish { .. } => {}
         }
         Ok(())
     }

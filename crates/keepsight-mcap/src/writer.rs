@@ -180,3 +180,41 @@ impl RecordingWriter {
             .collect())
     }
 }
+/// Where channel messages go: the MCAP file ([`RecordingWriter`]) or a live view, so both
+/// get the same encoding of the same channel set.
+pub trait ChannelSink {
+    /// Writes one message of `channel`.
+    fn write(
+        &mut self,
+        channel: Channel,
+        log_time_ns: u64,
+        publish_time_ns: u64,
+        data: &[u8],
+    ) -> Result<(), WriteError>;
+}
+
+impl ChannelSink for RecordingWriter {
+    fn write(&mut self, c: Channel, log_ns: u64, publish_ns: u64, data: &[u8]) -> Result<(), WriteError> {
+        RecordingWriter::write(self, c, log_ns, publish_ns, data)
+    }
+}
+
+/// Why `path` cannot be a `--record` file (it must name a `.mcap` file in an existing
+/// directory, for a five-process run), or `Ok`.
+pub fn check_record_path(path: &Path, in_process: bool) -> Result<(), &'static str> {
+    if in_process {
+        return Err("records the five-process run; drop --in-process");
+    }
+    if path.extension().is_none_or(|e| e != "mcap") {
+        return Err("expected a .mcap file");
+    }
+    if path.is_dir() {
+        return Err("is a directory, expected a .mcap file");
+    }
+    let parent = path.parent().filter(|p| !p.as_os_str().is_empty());
+    if parent.is_some_and(|p| !p.is_dir()) {
+        return Err("its directory does not exist");
+    }
+    Ok(())
+}
+

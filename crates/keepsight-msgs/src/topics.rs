@@ -187,10 +187,12 @@ impl core::fmt::Display for MessageLayout {
 
 /// Small messages: a deep queue, so an observer such as the recorder loses nothing even when
 /// a lockstep run produces thousands of frames per second and the observer is briefly
-/// descheduled (about 1 s of frames at 2 000 fps).
+/// descheduled (about 1 s of frames at 2 000 fps). Eight subscribers: the run's own (at most
+/// five on `vision/pose`: controller, supervisor, camera, recording, `--live`) and room for
+/// live observers (`keepsight top`, `echo`, `hz`, a benchmark's observer).
 pub const SMALL_MESSAGE_QOS: TopicQos = TopicQos {
     max_publishers: 2,
-    max_subscribers: 5,
+    max_subscribers: 8,
     subscriber_buffer: 2048,
     subscriber_borrowed: 2,
     history: 1,
@@ -198,13 +200,13 @@ pub const SMALL_MESSAGE_QOS: TopicQos = TopicQos {
     max_nodes: 16,
 };
 
-/// Image frames: a few frames of queue and no history; three subscribers (estimator,
-/// recorder, one observer). The queue lets a recorder woken late still get every frame;
+/// Image frames: a few frames of queue and no history; four subscribers (estimator,
+/// recording, `--live`, one observer such as `keepsight top` or a benchmark's). The queue lets a recorder woken late still get every frame;
 /// the pose estimator drains it and estimates only the newest (`latest` holds two frames
 /// while it swaps), so a slow estimator still skips frames.
 pub const FRAME_QOS: TopicQos = TopicQos {
     max_publishers: 1,
-    max_subscribers: 3,
+    max_subscribers: 4,
     subscriber_buffer: 4,
     subscriber_borrowed: 2,
     history: 0,
@@ -315,7 +317,7 @@ mod tests {
 
     #[test]
     fn chunk_count_follows_iceoryx2_sizing() {
-        assert_eq!(FRAME_QOS.chunks_per_publisher(), 3 * (4 + 2) + 1);
-        assert_eq!(SMALL_MESSAGE_QOS.chunks_per_publisher(), 5 * 2050 + 1 + 2);
+        assert_eq!(FRAME_QOS.chunks_per_publisher(), 4 * (4 + 2) + 1);
+        assert_eq!(SMALL_MESSAGE_QOS.chunks_per_publisher(), 8 * 2050 + 1 + 2);
     }
 }

@@ -10,6 +10,7 @@ pub mod frames;
 pub mod latency;
 pub mod metrics;
 pub mod output;
+pub mod output_files;
 pub mod plot;
 pub mod stats;
 pub mod trajectory;

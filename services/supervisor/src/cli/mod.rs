@@ -72,6 +72,9 @@ pub enum Command {
     Calibrate(calibrate::CalibrateArgs),
     /// Check that this machine is ready to run a config (camera, LEDs, limits, ...).
     Doctor(doctor::DoctorArgs),
+    /// Live introspection of a running run: ls, echo, hz, top, stop.
+    #[command(flatten)]
+    Live(keepsight_live::cli::LiveCommand),
 }
 
 /// How a subcommand failed: bad input (exit 2, one line `FILE: KEY: REASON`) or a failure
@@ -128,5 +131,10 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode, CliError> {
         Command::Bench(args) => bench::run(&args),
         Command::Calibrate(args) => calibrate::run(&args),
         Command::Doctor(args) => doctor::run(&args),
+        Command::Live(cmd) => match keepsight_live::cli::dispatch(&cmd) {
+            Ok(code) => Ok(ExitCode::from(code)),
+            Err(e @ keepsight_live::LiveError::BadInput(_)) => Err(CliError::BadInput(e.to_string())),
+            Err(e) => Err(CliError::Failed(anyhow::anyhow!(e))),
+        },
     }
 }

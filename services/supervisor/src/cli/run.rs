@@ -31,6 +31,9 @@ pub struct RunArgs {
     /// open in Foxglove or replay with `keepsight replay`. Frames: see `[record]`.
     #[arg(long, value_name = "FILE.mcap")]
     pub record: Option<PathBuf>,
+    /// Serve the run to Foxglove (WebSocket, unauthenticated) at IP:PORT, e.g. 127.0.0.1:8765.
+    #[arg(long, value_name = "ADDR", value_parser = keepsight_live::foxglove_live::parse_addr)]
+    pub live: Option<std::net::SocketAddr>,
 }
 
 /// Validates everything first (nothing is started on bad input), then runs.
@@ -49,7 +52,9 @@ pub fn run(args: &RunArgs) -> Result<ExitCode, CliError> {
         )));
     }
     if let Some(path) = &args.record {
-        check_record_path(path, args.in_process)?;
+        keepsight_mcap::writer::check_record_path(path, args.in_process).map_err(|reason| {
+            CliError::BadInput(format!("--record: {}: {reason}", path.display()))
+        })?;
     }
     // A reused --out is cleaned (what keepsight wrote there before, listed in its manifest) or,
     // when keepsight did not write it, refused: see keepsight::output.
@@ -59,6 +64,7 @@ pub fn run(args: &RunArgs) -> Result<ExitCode, CliError> {
         out_dir: args.out.clone(),
         faults,
         record: args.record.clone(),
+        live: args.live,
     };
     keepsight_runtime::init_logging_with(args.record.as_ref().map(|_| {
         Box::new(keepsight_mcap::EventLayer::new(
@@ -128,23 +134,4 @@ pub fn run(args: &RunArgs) -> Result<ExitCode, CliError> {
     } else {
         ExitCode::from(1)
     })
-}
-
-/// `--record` must name a `.mcap` file in an existing directory, for a five-process run.
-fn check_record_path(path: &std::path::Path, in_process: bool) -> Result<(), CliError> {
-    let bad = |reason: &str| CliError::BadInput(format!("--record: {}: {reason}", path.display()));
-    if in_process {
-        return Err(bad("records the five-process run; drop --in-process"));
-    }
-    if path.extension().is_none_or(|e| e != "mcap") {
-        return Err(bad("expected a .mcap file"));
-    }
-    if path.is_dir() {
-        return Err(bad("is a directory, expected a .mcap file"));
-    }
-    let parent = path.parent().filter(|p| !p.as_os_str().is_empty());
-    if parent.is_some_and(|p| !p.is_dir()) {
-        return Err(bad("its directory does not exist"));
-    }
-    Ok(())
 }

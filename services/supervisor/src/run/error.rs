@@ -83,6 +83,9 @@ pub enum RunError {
     /// `--record`: the recording could not be started (exit code 1).
     #[error(transparent)]
     Recording(#[from] keepsight_mcap::WriteError),
+    /// `--live`: the live view could not be started (exit code 1).
+    #[error(transparent)]
+    Live(#[from] keepsight_live::LiveError),
     /// A stop signal (SIGINT/SIGTERM/SIGHUP) arrived while the services were starting:
     /// they were stopped and the shared memory removed; nothing was recorded, so nothing is
     /// written. Exit code 128 + the signal.

@@ -60,6 +60,8 @@ pub struct RunRequest {
     pub faults: Vec<FaultSpec>,
     /// `--record FILE.mcap`: record the run there.
     pub record: Option<PathBuf>,
+    /// `--live ADDR`: serve the run to Foxglove there.
+    pub live: Option<std::net::SocketAddr>,
 }
 
 /// Shortest hang timeout, ms (a heartbeat is written at least every 200 ms).
@@ -224,6 +226,8 @@ fn supervise(
     let (tuning, _cpu_latency) = apply_tuning(config);
     let launches = launches(request, ns, &credentials, &tuning, programs);
     let mut processes = ProcessSet::new(ns, &request.config_path, config, launches);
+    let files = (request.config_path.as_path(), request.out_dir.as_path());
+    let mut hooks = keepsight_live::RunHooks::start(ns, config, files, request.live, credentials)?;
     processes.start_all(keepsight_config::duration_from_ms(
         config.supervisor.ready_timeout_ms,
     ))?;
@@ -275,6 +279,7 @@ fn supervise(
                 last_tick = Instant::now();
                 let goal_reached = recorder.status.is_some_and(|s| s.goal_reached);
                 let lost = processes.watch(wall_start);
+                hooks.update(processes.service_infos());
                 // The goal or the time limit, when due, is the reason even if a service was
                 // lost on the same tick.
                 stop = policy

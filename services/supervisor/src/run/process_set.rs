@@ -313,6 +313,23 @@ impl<'a> ProcessSet<'a> {
         }
     }
 
+    /// Each service's pid, state and restarts, for the run-info file.
+    pub fn service_infos(&self) -> Vec<keepsight_live::ServiceInfo> {
+        let state = |s: &Supervised| match (&s.child, s.ready, s.restart_at) {
+            (Some(_), true, _) => "running",
+            (Some(_), false, _) => "starting",
+            (None, _, Some(_)) => "restarting",
+            (None, _, None) => "stopped",
+        };
+        let info = |s: &Supervised| keepsight_live::ServiceInfo {
+            name: s.kind.name().into(),
+            pid: s.child.as_ref().map(Child::id),
+            state: state(s).into(),
+            restarts: s.tracker.total,
+        };
+        self.services.iter().map(info).collect()
+    }
+
     /// Restarts per service.
     pub fn restarts(&self) -> BTreeMap<String, u32> {
         self.services
