@@ -41,6 +41,17 @@ pub fn stamp_ns(topic: TopicId, v: &Value) -> Option<u64> {
     v.get(key)?.as_u64()
 }
 
+/// The sequence number a message carries, if any: frames, commands and plant states their
+/// own `seq`, poses their frame's.
+pub fn seq(topic: TopicId, v: &Value) -> Option<u64> {
+    let key = match topic {
+        TopicId::CameraFrame | TopicId::ControlCommand | TopicId::PlantState => "seq",
+        TopicId::VisionPose => "frame_seq",
+        TopicId::ControlStatus => return None,
+    };
+    v.get(key)?.as_u64()
+}
+
 /// `control/status` as JSON (without the recording's extra bearing field, which is not
 /// part of the message).
 pub fn status_json(s: &keepsight_msgs::ControlStatus) -> Value {

@@ -128,7 +128,7 @@ pub fn hz(
         tap,
         |v| {
             if let Some(t) = decode::stamp_ns(id, &v) {
-                window.borrow_mut().push(t);
+                window.borrow_mut().push(t, decode::seq(id, &v));
             }
             None
         },

@@ -43,6 +43,8 @@ pub struct TopicRow {
     pub topic: &'static str,
     /// Rate over the last 2 s of stamps, Hz.
     pub rate_hz: Option<f64>,
+    /// Sequence numbers per second over the same window (see [`crate::rate::RateStats`]).
+    pub seq_rate_hz: Option<f64>,
     /// Which hop the latency covers (`capture->pose`, ...).
     pub hop: &'static str,
     /// Median hop latency, ms.
@@ -163,7 +165,7 @@ impl TopModel {
             latencies_ns: VecDeque::new(),
         });
         if let Some(t) = decode::stamp_ns(topic, v) {
-            stats.rate.push(t);
+            stats.rate.push(t, decode::seq(topic, v));
         }
         let u = |k: &str| v.get(k).and_then(Value::as_u64);
         let s = |k: &str| v.get(k).and_then(Value::as_str).map(str::to_owned);
@@ -267,11 +269,13 @@ impl TopModel {
             .into_iter()
             .map(|t| {
                 let stats = self.topics.get(&t.id);
+                let rate = stats.and_then(|s| s.rate.stats());
                 let mut lat: Vec<u64> = stats.map_or(Vec::new(), |s| s.latencies_ns.iter().copied().collect());
                 lat.sort_unstable();
                 TopicRow {
                     topic: t.name,
-                    rate_hz: stats.and_then(|s| s.rate.stats()).map(|r| r.rate_hz),
+                    rate_hz: rate.map(|r| r.rate_hz),
+                    seq_rate_hz: rate.and_then(|r| r.seq_rate_hz),
                     hop: hop(t.id).map_or("", |h| h.0),
                     latency_p50_ms: percentile_ms(&lat, 0.5),
                     latency_p99_ms: percentile_ms(&lat, 0.99),
