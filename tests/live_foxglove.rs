@@ -1,6 +1,7 @@
-//! `keepsight run --live ADDR`: a WebSocket client speaking `foxglove.websocket.v1` connects
-//! to a live realtime run, sees the recording's channel set advertised, subscribes to the
-//! image and a pose channel and decodes one message of each.
+//! `keepsight run --live ADDR`: a WebSocket client connects to a live realtime run the way
+//! Foxglove does (offering `foxglove.websocket.v1` and its successor `foxglove.sdk.v1`; the
+//! `foxglove` crate's server negotiates the latter), sees the recording's channel set
+//! advertised, subscribes to the image and a pose channel and decodes one message of each.
 
 use foxglove::Decode;
 use keepsight_e2e::Sandbox;
@@ -38,10 +39,12 @@ fn a_foxglove_client_receives_the_image_and_a_pose_live() {
     assert!(addr.starts_with("127.0.0.1:") && !addr.ends_with(":0"), "{addr}");
 
     let mut req = format!("ws://{addr}").into_client_request().unwrap();
-    req.headers_mut()
-        .insert("Sec-WebSocket-Protocol", "foxglove.websocket.v1".parse().unwrap());
+    req.headers_mut().insert(
+        "Sec-WebSocket-Protocol",
+        "foxglove.websocket.v1, foxglove.sdk.v1".parse().unwrap(),
+    );
     let (mut ws, resp) = tungstenite::connect(req).unwrap();
-    assert_eq!(resp.headers()["Sec-WebSocket-Protocol"], "foxglove.websocket.v1");
+    assert_eq!(resp.headers()["Sec-WebSocket-Protocol"], "foxglove.sdk.v1");
 
     // serverInfo, then the advertised channels: the recording's set.
     let mut channels: Vec<Value> = Vec::new();

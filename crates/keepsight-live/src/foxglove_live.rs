@@ -50,6 +50,8 @@ pub struct LiveServer {
     stop: Arc<AtomicBool>,
     thread: Option<JoinHandle<()>>,
     server: Option<foxglove::WebSocketServerHandle>,
+    /// The server and the channels only hold weak references to their context.
+    _ctx: Arc<Context>,
 }
 
 impl LiveServer {
@@ -101,6 +103,7 @@ impl LiveServer {
             stop,
             thread: Some(thread),
             server: Some(server),
+            _ctx: ctx,
         })
     }
 
