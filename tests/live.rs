@@ -25,13 +25,18 @@ fn within(measured: f64, expected: f64, fraction: f64) -> bool {
 
 /// `keepsight ARGS` in the sandbox, its output.
 fn ks(sb: &Sandbox, args: &[&str]) -> Output {
-    sb.keepsight().args(args).stderr(Stdio::piped()).output().unwrap()
+    sb.keepsight()
+        .args(args)
+        .stderr(Stdio::piped())
+        .output()
+        .unwrap()
 }
 
 #[test]
 fn ls_echo_hz_top_and_stop_on_a_live_realtime_run() {
     let sb = Sandbox::new();
-    let (mut run, root) = sb.spawn_ready_realtime_run("live", "configs/paper.toml", Duration::from_secs(60));
+    let (mut run, root) =
+        sb.spawn_ready_realtime_run("live", "configs/paper.toml", Duration::from_secs(60));
     let run_id = root.file_name().unwrap().to_string_lossy().into_owned();
 
     // ls: the run, live, with its four services running.
@@ -52,8 +57,16 @@ fn ls_echo_hz_top_and_stop_on_a_live_realtime_run() {
     assert_eq!(r["live"], true);
     assert_eq!(r["timing"], "realtime");
     assert_eq!(r["supervisor_pid"], run.id());
-    assert!(r["scenario"].is_string() && r["started_unix_ms"].as_u64().unwrap() > 0, "{r}");
-    let names: Vec<&str> = r["services"].as_array().unwrap().iter().map(|s| s["name"].as_str().unwrap()).collect();
+    assert!(
+        r["scenario"].is_string() && r["started_unix_ms"].as_u64().unwrap() > 0,
+        "{r}"
+    );
+    let names: Vec<&str> = r["services"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s["name"].as_str().unwrap())
+        .collect();
     assert_eq!(names, ["controller", "pose-estimator", "camera", "plant"]);
     for s in r["services"].as_array().unwrap() {
         assert_eq!(s["state"], "running", "{s}");
@@ -62,26 +75,59 @@ fn ls_echo_hz_top_and_stop_on_a_live_realtime_run() {
     let camera_fps = r["camera_fps"].as_f64().unwrap();
     let plant_hz = r["plant_rate_hz"].as_f64().unwrap();
     let table = String::from_utf8(ks(&sb, &["ls"]).stdout).unwrap();
-    assert!(table.contains(&run_id) && table.contains("live") && table.contains("pose-estimator"), "{table}");
+    assert!(
+        table.contains(&run_id) && table.contains("live") && table.contains("pose-estimator"),
+        "{table}"
+    );
 
     // echo --json: every field with its unit-bearing name; frames print their header only.
-    let poses = json_lines(&ks(&sb, &["echo", "vision/pose", "--json", "--count", "5", "--run", &run_id]));
+    let poses = json_lines(&ks(
+        &sb,
+        &[
+            "echo",
+            "vision/pose",
+            "--json",
+            "--count",
+            "5",
+            "--run",
+            &run_id,
+        ],
+    ));
     assert_eq!(poses.len(), 5);
     for p in &poses {
-        for key in ["frame_seq", "capture_time_ns", "publish_time_ns", "valid", "r_m", "theta_rad", "phi_rad", "leds_found"] {
+        for key in [
+            "frame_seq",
+            "capture_time_ns",
+            "publish_time_ns",
+            "valid",
+            "r_m",
+            "theta_rad",
+            "phi_rad",
+            "leds_found",
+        ] {
             assert!(p.get(key).is_some(), "{key} in {p}");
         }
         assert!(p["pose"]["x_m"].is_f64(), "{p}");
     }
-    let frames = json_lines(&ks(&sb, &["echo", "camera/frame", "--json", "--count", "3"]));
+    let frames = json_lines(&ks(
+        &sb,
+        &["echo", "camera/frame", "--json", "--count", "3"],
+    ));
     assert_eq!(frames.len(), 3);
     assert_eq!(frames[0]["width_px"], 640, "{}", frames[0]);
-    assert!(frames.iter().all(|f| f.get("pixels").is_none() && f["seq"].is_u64()));
+    assert!(
+        frames
+            .iter()
+            .all(|f| f.get("pixels").is_none() && f["seq"].is_u64())
+    );
     let seqs: Vec<u64> = frames.iter().map(|f| f["seq"].as_u64().unwrap()).collect();
     assert!(seqs.windows(2).all(|w| w[1] > w[0]), "{seqs:?}");
     let text = String::from_utf8(ks(&sb, &["echo", "plant/state", "--count", "2"]).stdout).unwrap();
     assert_eq!(text.lines().count(), 2, "{text}");
-    assert!(text.contains("pose.x_m=") && text.contains("v_mps="), "{text}");
+    assert!(
+        text.contains("pose.x_m=") && text.contains("v_mps="),
+        "{text}"
+    );
 
     // echo | head -1: exits quietly when the reader goes away.
     let mut echo = sb
@@ -92,14 +138,21 @@ fn ls_echo_hz_top_and_stop_on_a_live_realtime_run() {
         .spawn()
         .unwrap();
     let mut first = String::new();
-    std::io::BufRead::read_line(&mut std::io::BufReader::new(echo.stdout.take().unwrap()), &mut first).unwrap();
+    std::io::BufRead::read_line(
+        &mut std::io::BufReader::new(echo.stdout.take().unwrap()),
+        &mut first,
+    )
+    .unwrap();
     assert!(first.contains("seq="), "{first}");
     let start = Instant::now();
     let status = loop {
         if let Some(s) = echo.try_wait().unwrap() {
             break s;
         }
-        assert!(start.elapsed() < Duration::from_secs(10), "echo did not exit after its reader left");
+        assert!(
+            start.elapsed() < Duration::from_secs(10),
+            "echo did not exit after its reader left"
+        );
         std::thread::sleep(Duration::from_millis(50));
     };
     let mut err = String::new();
@@ -114,20 +167,36 @@ fn ls_echo_hz_top_and_stop_on_a_live_realtime_run() {
         ("camera/frame", camera_fps, "rate_hz"),
         ("plant/state", plant_hz, "seq_rate_hz"),
     ] {
-        let reports = json_lines(&ks(&sb, &["hz", topic, "--json", "--count", "3", "--window", "2"]));
+        let reports = json_lines(&ks(
+            &sb,
+            &["hz", topic, "--json", "--count", "3", "--window", "2"],
+        ));
         assert_eq!(reports.len(), 3);
         let last = reports.last().unwrap();
         assert_eq!(last["topic"], topic);
-        for key in ["period_mean_ms", "period_min_ms", "period_max_ms", "period_std_ms", "periods"] {
+        for key in [
+            "period_mean_ms",
+            "period_min_ms",
+            "period_max_ms",
+            "period_std_ms",
+            "periods",
+        ] {
             assert!(last.get(key).is_some(), "{key} in {last}");
         }
         let rate = last[key].as_f64().unwrap();
-        assert!(within(rate, expected, 0.10), "{topic}: {key} {rate} Hz, expected {expected}: {last}");
+        assert!(
+            within(rate, expected, 0.10),
+            "{topic}: {key} {rate} Hz, expected {expected}: {last}"
+        );
         let sent = last["rate_hz"].as_f64().unwrap();
         assert!(sent > 0.0 && sent <= rate * 1.02, "{last}");
     }
-    let hz_text = String::from_utf8(ks(&sb, &["hz", "vision/pose", "--count", "1"]).stdout).unwrap();
-    assert!(hz_text.starts_with("vision/pose: ") && hz_text.contains(" Hz"), "{hz_text}");
+    let hz_text =
+        String::from_utf8(ks(&sb, &["hz", "vision/pose", "--count", "1"]).stdout).unwrap();
+    assert!(
+        hz_text.starts_with("vision/pose: ") && hz_text.contains(" Hz"),
+        "{hz_text}"
+    );
 
     // top --once --json: services with CPU and memory, topics with rates and hop latency.
     let top = json_lines(&ks(&sb, &["top", "--once", "--json"])).remove(0);
@@ -139,29 +208,54 @@ fn ls_echo_hz_top_and_stop_on_a_live_realtime_run() {
         assert!(s["cpu_percent"].as_f64().is_some_and(|c| c >= 0.0), "{s}");
         assert!(s["rss_kib"].as_u64().is_some_and(|k| k > 0), "{s}");
     }
-    let topic = |name: &str| top["topics"].as_array().unwrap().iter().find(|t| t["topic"] == name).unwrap().clone();
+    let topic = |name: &str| {
+        top["topics"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|t| t["topic"] == name)
+            .unwrap()
+            .clone()
+    };
     let camera_rate = topic("camera/frame")["rate_hz"].as_f64().unwrap();
     assert!(within(camera_rate, camera_fps, 0.10), "{camera_rate} {top}");
     let plant_rate = topic("plant/state")["seq_rate_hz"].as_f64().unwrap();
     assert!(within(plant_rate, plant_hz, 0.10), "{plant_rate} {top}");
     let command = topic("control/command");
     assert_eq!(command["hop"], "capture->command");
-    let (p50, p99) = (command["latency_p50_ms"].as_f64().unwrap(), command["latency_p99_ms"].as_f64().unwrap());
+    let (p50, p99) = (
+        command["latency_p50_ms"].as_f64().unwrap(),
+        command["latency_p99_ms"].as_f64().unwrap(),
+    );
     assert!(p50 > 0.0 && p99 >= p50 && p99 < 1000.0, "{command}");
     assert!(top["controller"]["mode"].is_string(), "{top}");
-    assert!(top["controller"]["e_r_m"].is_f64() && top["plant_watchdog"].is_string(), "{top}");
+    assert!(
+        top["controller"]["e_r_m"].is_f64() && top["plant_watchdog"].is_string(),
+        "{top}"
+    );
     assert!(top["frames"]["captured"].as_u64().unwrap() > 0, "{top}");
 
     // stop: the run ends as on Ctrl-C, with its outputs written.
     let stop = ks(&sb, &["stop"]);
-    assert!(stop.status.success(), "{}", String::from_utf8_lossy(&stop.stderr));
+    assert!(
+        stop.status.success(),
+        "{}",
+        String::from_utf8_lossy(&stop.stderr)
+    );
     assert!(String::from_utf8_lossy(&stop.stdout).contains(&run_id));
     let status = run.wait().unwrap();
     assert_eq!(status.code(), Some(130), "as on Ctrl-C (SIGINT)");
     let out = sb.out.path().join("live");
-    let summary: Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let summary: Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["stop_reason"], "interrupted");
-    for f in ["trajectory.csv", "latency.csv", "report.md", "trajectory.svg", "errors.svg"] {
+    for f in [
+        "trajectory.csv",
+        "latency.csv",
+        "report.md",
+        "trajectory.svg",
+        "errors.svg",
+    ] {
         assert!(out.join(f).is_file(), "{f}");
     }
     let ls = json_lines(&ks(&sb, &["ls", "--json"])).remove(0);
@@ -209,7 +303,10 @@ fn unknown_topics_and_bad_windows_are_bad_input() {
     let out = ks(&sb, &["echo", "plant/states"]);
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("plant/states") && err.contains("control/status"), "{err}");
+    assert!(
+        err.contains("plant/states") && err.contains("control/status"),
+        "{err}"
+    );
     let out = ks(&sb, &["hz", "plant/state", "--window", "0"]);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("--window"));

@@ -8,8 +8,8 @@ use keepsight_e2e::Sandbox;
 use serde_json::{Value, json};
 use std::process::Stdio;
 use std::time::{Duration, Instant};
-use tungstenite::client::IntoClientRequest;
 use tungstenite::Message;
+use tungstenite::client::IntoClientRequest;
 
 #[test]
 fn a_foxglove_client_receives_the_image_and_a_pose_live() {
@@ -18,7 +18,12 @@ fn a_foxglove_client_receives_the_image_and_a_pose_live() {
         .keepsight()
         .args(["run", "configs/paper.toml", "--out"])
         .arg(sb.out.path().join("live"))
-        .args(["--set", "scenario.timing=\"realtime\"", "--set", "supervisor.progress=false"])
+        .args([
+            "--set",
+            "scenario.timing=\"realtime\"",
+            "--set",
+            "supervisor.progress=false",
+        ])
         .args(["--live", "127.0.0.1:0"])
         .stdout(Stdio::null())
         .stderr(Stdio::null())
@@ -36,7 +41,10 @@ fn a_foxglove_client_receives_the_image_and_a_pose_live() {
         assert!(run.try_wait().unwrap().is_none(), "the run ended");
         std::thread::sleep(Duration::from_millis(100));
     };
-    assert!(addr.starts_with("127.0.0.1:") && !addr.ends_with(":0"), "{addr}");
+    assert!(
+        addr.starts_with("127.0.0.1:") && !addr.ends_with(":0"),
+        "{addr}"
+    );
 
     let mut req = format!("ws://{addr}").into_client_request().unwrap();
     req.headers_mut().insert(
@@ -59,11 +67,18 @@ fn a_foxglove_client_receives_the_image_and_a_pose_live() {
     let expected = keepsight_mcap::Channel::set(false);
     for c in &expected {
         let spec = c.spec();
-        let ad = channels.iter().find(|a| a["topic"] == spec.topic).unwrap_or_else(|| panic!("{} not advertised", spec.topic));
+        let ad = channels
+            .iter()
+            .find(|a| a["topic"] == spec.topic)
+            .unwrap_or_else(|| panic!("{} not advertised", spec.topic));
         assert_eq!(ad["schemaName"], spec.schema_name.as_str());
         assert_eq!(ad["encoding"], spec.message_encoding.as_str());
     }
-    assert_eq!(channels.len(), expected.len(), "the same channels as the recording");
+    assert_eq!(
+        channels.len(),
+        expected.len(),
+        "the same channels as the recording"
+    );
     let id = |topic: &str| channels.iter().find(|c| c["topic"] == topic).unwrap()["id"].clone();
     let sub = json!({"op": "subscribe", "subscriptions": [
         {"id": 1, "channelId": id("/camera/image")},
@@ -75,7 +90,9 @@ fn a_foxglove_client_receives_the_image_and_a_pose_live() {
     let deadline = Instant::now() + Duration::from_secs(20);
     while image.is_none() || pose.is_none() {
         assert!(Instant::now() < deadline, "no image and pose within 20 s");
-        let Message::Binary(b) = ws.read().unwrap() else { continue };
+        let Message::Binary(b) = ws.read().unwrap() else {
+            continue;
+        };
         // MessageData: opcode 1, subscription id (u32 LE), log time (u64 LE), payload.
         assert_eq!(b[0], 1);
         let sub_id = u32::from_le_bytes(b[1..5].try_into().unwrap());
@@ -87,12 +104,18 @@ fn a_foxglove_client_receives_the_image_and_a_pose_live() {
         }
     }
     let image = image.unwrap();
-    assert_eq!((image.width, image.height, image.encoding.as_str()), (640, 480, "mono8"));
+    assert_eq!(
+        (image.width, image.height, image.encoding.as_str()),
+        (640, 480, "mono8")
+    );
     assert_eq!(image.data.len(), 640 * 480);
     let pose = pose.unwrap();
     assert_eq!(pose.frame_id, "world");
     let p = pose.pose.unwrap().position.unwrap();
-    assert!(p.x.is_finite() && p.y.is_finite() && (p.x, p.y) != (0.0, 0.0), "{p:?}");
+    assert!(
+        p.x.is_finite() && p.y.is_finite() && (p.x, p.y) != (0.0, 0.0),
+        "{p:?}"
+    );
     drop(ws);
 
     // SAFETY: kill of the run this test started.

@@ -13,7 +13,10 @@ struct Tmux {
 
 impl Tmux {
     fn start(name: &str, ipc: &std::path::Path) -> Option<Tmux> {
-        let ok = Command::new("tmux").arg("-V").output().is_ok_and(|o| o.status.success());
+        let ok = Command::new("tmux")
+            .arg("-V")
+            .output()
+            .is_ok_and(|o| o.status.success());
         if !ok {
             eprintln!("skipped: tmux is not installed (scripts/setup installs it)");
             return None;
@@ -21,7 +24,14 @@ impl Tmux {
         let session = format!("ks-top-{name}-{}", std::process::id());
         let status = Command::new("tmux")
             .args(["new-session", "-d", "-s", &session, "-x", "120", "-y", "45"])
-            .args(["env", &format!("KEEPSIGHT_IPC_DIR={}", ipc.display()), "PS1=$ ", "bash", "--norc", "--noprofile"])
+            .args([
+                "env",
+                &format!("KEEPSIGHT_IPC_DIR={}", ipc.display()),
+                "PS1=$ ",
+                "bash",
+                "--norc",
+                "--noprofile",
+            ])
             .status()
             .unwrap();
         assert!(status.success());
@@ -29,12 +39,19 @@ impl Tmux {
     }
 
     fn send(&self, keys: &[&str]) {
-        let status = Command::new("tmux").args(["send-keys", "-t", &self.session]).args(keys).status().unwrap();
+        let status = Command::new("tmux")
+            .args(["send-keys", "-t", &self.session])
+            .args(keys)
+            .status()
+            .unwrap();
         assert!(status.success());
     }
 
     fn screen(&self) -> String {
-        let out = Command::new("tmux").args(["capture-pane", "-p", "-t", &self.session]).output().unwrap();
+        let out = Command::new("tmux")
+            .args(["capture-pane", "-p", "-t", &self.session])
+            .output()
+            .unwrap();
         String::from_utf8_lossy(&out.stdout).into_owned()
     }
 
@@ -45,17 +62,29 @@ impl Tmux {
             if found(&screen) {
                 return screen;
             }
-            assert!(start.elapsed() < timeout, "no {what} within {timeout:?}; screen:\n{screen}");
+            assert!(
+                start.elapsed() < timeout,
+                "no {what} within {timeout:?}; screen:\n{screen}"
+            );
             std::thread::sleep(Duration::from_millis(200));
         }
     }
 
     /// The pid of the process the pane's shell runs in the foreground.
     fn foreground_child(&self) -> i32 {
-        let out = Command::new("tmux").args(["list-panes", "-t", &self.session, "-F", "#{pane_pid}"]).output().unwrap();
+        let out = Command::new("tmux")
+            .args(["list-panes", "-t", &self.session, "-F", "#{pane_pid}"])
+            .output()
+            .unwrap();
         let shell = String::from_utf8_lossy(&out.stdout).trim().to_owned();
-        let children = std::fs::read_to_string(format!("/proc/{shell}/task/{shell}/children")).unwrap();
-        children.split_whitespace().next().expect("a foreground process").parse().unwrap()
+        let children =
+            std::fs::read_to_string(format!("/proc/{shell}/task/{shell}/children")).unwrap();
+        children
+            .split_whitespace()
+            .next()
+            .expect("a foreground process")
+            .parse()
+            .unwrap()
     }
 
     /// Whether the pane's terminal is in canonical mode with echo (as a shell leaves it).
@@ -66,13 +95,18 @@ impl Tmux {
         });
         let line = screen.lines().find(|l| l.starts_with("icanon")).unwrap();
         assert!(line.contains("icanon echo"), "raw mode left on: {line}");
-        assert!(!screen.contains("keepsight top  run"), "still on top's screen:\n{screen}");
+        assert!(
+            !screen.contains("keepsight top  run"),
+            "still on top's screen:\n{screen}"
+        );
     }
 }
 
 impl Drop for Tmux {
     fn drop(&mut self) {
-        let _ = Command::new("tmux").args(["kill-session", "-t", &self.session]).status();
+        let _ = Command::new("tmux")
+            .args(["kill-session", "-t", &self.session])
+            .status();
     }
 }
 
@@ -82,31 +116,45 @@ fn top_shows_the_run_sees_a_mode_change_quits_with_q_and_restores_the_terminal()
     let Some(tmux) = Tmux::start("q", sb.ipc.path()) else {
         return;
     };
-    let (mut run, root) = sb.spawn_ready_realtime_run("top", "configs/paper.toml", Duration::from_secs(60));
+    let (mut run, root) =
+        sb.spawn_ready_realtime_run("top", "configs/paper.toml", Duration::from_secs(60));
     let run_id = root.file_name().unwrap().to_string_lossy().into_owned();
     let top = bin_dir().join("keepsight");
     tmux.send(&[&format!("{} top; echo TOP-EXIT=$?", top.display()), "Enter"]);
     let screen = tmux.wait_for("top's screen", Duration::from_secs(20), |s| {
         s.contains(&run_id) && s.contains("plant/state") && s.contains("modes: ")
     });
-    assert!(screen.contains("controller") && screen.contains("pose-estimator"), "{screen}");
+    assert!(
+        screen.contains("controller") && screen.contains("pose-estimator"),
+        "{screen}"
+    );
     // The paper scenario starts driving out and switches mode within a few seconds.
     let screen = tmux.wait_for("a mode change", Duration::from_secs(90), |s| {
-        s.lines().any(|l| l.contains("modes: ") && l.contains(" -> "))
+        s.lines()
+            .any(|l| l.contains("modes: ") && l.contains(" -> "))
     });
-    assert!(screen.contains("RATE Hz") && screen.contains("CPU %"), "{screen}");
+    assert!(
+        screen.contains("RATE Hz") && screen.contains("CPU %"),
+        "{screen}"
+    );
     tmux.send(&["q"]);
-    tmux.wait_for("top's exit", Duration::from_secs(10), |s| s.contains("TOP-EXIT=0"));
+    tmux.wait_for("top's exit", Duration::from_secs(10), |s| {
+        s.contains("TOP-EXIT=0")
+    });
     tmux.assert_terminal_restored("q");
 
     // SIGTERM: restored as well, exit 143.
     tmux.send(&["clear", "Enter"]);
     tmux.send(&[&format!("{} top; echo TOP-EXIT=$?", top.display()), "Enter"]);
-    tmux.wait_for("top's screen", Duration::from_secs(20), |s| s.contains(&run_id) && s.contains("modes: "));
+    tmux.wait_for("top's screen", Duration::from_secs(20), |s| {
+        s.contains(&run_id) && s.contains("modes: ")
+    });
     let top_pid = tmux.foreground_child();
     // SAFETY: kill with a pid read from the pane's shell's children.
     assert_eq!(unsafe { libc::kill(top_pid, libc::SIGTERM) }, 0);
-    tmux.wait_for("top's exit on SIGTERM", Duration::from_secs(20), |s| s.contains("TOP-EXIT=143"));
+    tmux.wait_for("top's exit on SIGTERM", Duration::from_secs(20), |s| {
+        s.contains("TOP-EXIT=143")
+    });
     tmux.assert_terminal_restored("term");
 
     // SAFETY: kill of the run this test started.

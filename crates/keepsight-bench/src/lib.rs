@@ -427,7 +427,10 @@ pub fn expected_ids(plan: &Plan) -> Vec<String> {
     if loaded::variants().iter().all(|l| plan.pipeline.contains(l)) {
         v.push(loaded::ratio_id());
     }
-    if observed::variants().iter().all(|l| plan.pipeline.contains(l)) {
+    if observed::variants()
+        .iter()
+        .all(|l| plan.pipeline.contains(l))
+    {
         v.push(observed::ratio_id());
     }
     v.extend(ids::COMPUTE_OPS.iter().map(|op| ids::compute(op)));

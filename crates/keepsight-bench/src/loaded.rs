@@ -91,7 +91,10 @@ pub fn p99_ratio(
     description: &'static str,
 ) -> Option<Measurement> {
     let (n_label, d_label) = (numerator.label(), denominator.label());
-    let (n, d) = (p99_of(measurements, &n_label)?, p99_of(measurements, &d_label)?);
+    let (n, d) = (
+        p99_of(measurements, &n_label)?,
+        p99_of(measurements, &d_label)?,
+    );
     Some(Measurement::scalar(
         id,
         Part::Pipeline,

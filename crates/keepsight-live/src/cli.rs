@@ -120,8 +120,9 @@ fn stream_exit(end: StreamEnd, run_id: &str) -> u8 {
             0
         }
         StreamEnd::Count | StreamEnd::PipeClosed => 0,
-        StreamEnd::Signal => keepsight_ipc::signals::stop_signal()
-            .map_or(0, keepsight_ipc::signals::exit_code_for),
+        StreamEnd::Signal => {
+            keepsight_ipc::signals::stop_signal().map_or(0, keepsight_ipc::signals::exit_code_for)
+        }
     }
 }
 
@@ -163,7 +164,10 @@ pub fn dispatch(cmd: &LiveCommand) -> Result<u8, LiveError> {
             if a.once {
                 let s = top::once(&observer, Duration::from_secs(2))?;
                 if a.json {
-                    print(&format!("{}\n", serde_json::to_string(&s).expect("plain data")));
+                    print(&format!(
+                        "{}\n",
+                        serde_json::to_string(&s).expect("plain data")
+                    ));
                 } else {
                     print(&format!("{s:#?}\n"));
                 }

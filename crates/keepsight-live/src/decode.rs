@@ -81,8 +81,18 @@ mod tests {
         };
         let v = keepsight_mcap::raw::state_json(&s);
         let line = text_line(&v);
-        for part in ["seq=3", "time_ns=5", "pose.x_m=1.5", "pose.y_m=-0.5", "pose.psi_rad=0.25", "watchdog="] {
-            assert!(line.split(' ').any(|p| p.starts_with(part)), "{part} in {line}");
+        for part in [
+            "seq=3",
+            "time_ns=5",
+            "pose.x_m=1.5",
+            "pose.y_m=-0.5",
+            "pose.psi_rad=0.25",
+            "watchdog=",
+        ] {
+            assert!(
+                line.split(' ').any(|p| p.starts_with(part)),
+                "{part} in {line}"
+            );
         }
         assert_eq!(stamp_ns(TopicId::PlantState, &v), Some(5));
         let st = status_json(&keepsight_msgs::ControlStatus::default());

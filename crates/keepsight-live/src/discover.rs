@@ -148,13 +148,29 @@ mod tests {
         make_run(base.path(), "no-info");
         let runs = list_runs(base.path()).unwrap();
         assert_eq!(runs.len(), 2, "{runs:?}");
-        let live: Vec<_> = runs.iter().filter(|r| r.live).map(|r| r.info.run_id.as_str()).collect();
+        let live: Vec<_> = runs
+            .iter()
+            .filter(|r| r.live)
+            .map(|r| r.info.run_id.as_str())
+            .collect();
         assert_eq!(live, ["run-1-aaaaaa"]);
-        assert_eq!(resolve(base.path(), None).unwrap().info.run_id, "run-1-aaaaaa");
+        assert_eq!(
+            resolve(base.path(), None).unwrap().info.run_id,
+            "run-1-aaaaaa"
+        );
         let dead = resolve(base.path(), Some("run-2-bbbbbb")).unwrap_err();
-        assert!(matches!(&dead, LiveError::BadInput(m) if m.contains("not live")), "{dead}");
+        assert!(
+            matches!(&dead, LiveError::BadInput(m) if m.contains("not live")),
+            "{dead}"
+        );
         let unknown = resolve(base.path(), Some("nope")).unwrap_err();
-        assert!(unknown.to_string().contains("no keepsight run"), "{unknown}");
-        assert!(dead_root.exists(), "a dead run is never deleted by an observer");
+        assert!(
+            unknown.to_string().contains("no keepsight run"),
+            "{unknown}"
+        );
+        assert!(
+            dead_root.exists(),
+            "a dead run is never deleted by an observer"
+        );
     }
 }

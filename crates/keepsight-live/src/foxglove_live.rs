@@ -12,9 +12,9 @@ use foxglove::websocket::Capability;
 use foxglove::{ChannelBuilder, Context, PartialMetadata, RawChannel, Schema, WebSocketServer};
 use keepsight_config::Config;
 use keepsight_ipc::{Credentials, Participant, RunNamespace, Subscriber, Wake, run_wait_loop};
+use keepsight_mcap::Channel;
 use keepsight_mcap::encoder::{Encoder, Item};
 use keepsight_mcap::writer::{ChannelSink, WriteError};
-use keepsight_mcap::Channel;
 use keepsight_msgs::{ControlStatus, PlantState, PoseEstimate, VelocityCommand, topics};
 use std::collections::BTreeMap;
 use std::net::SocketAddr;
@@ -31,7 +31,13 @@ const POLL: Duration = Duration::from_millis(10);
 struct LiveChannels(BTreeMap<Channel, Arc<RawChannel>>);
 
 impl ChannelSink for LiveChannels {
-    fn write(&mut self, c: Channel, log_ns: u64, _publish_ns: u64, data: &[u8]) -> Result<(), WriteError> {
+    fn write(
+        &mut self,
+        c: Channel,
+        log_ns: u64,
+        _publish_ns: u64,
+        data: &[u8],
+    ) -> Result<(), WriteError> {
         if let Some(ch) = self.0.get(&c) {
             ch.log_with_meta(
                 data,
@@ -67,7 +73,11 @@ impl LiveServer {
         for c in Channel::set(false) {
             let spec = c.spec();
             let ch = ChannelBuilder::new(spec.topic)
-                .schema(Schema::new(spec.schema_name, spec.schema_encoding, spec.schema_data))
+                .schema(Schema::new(
+                    spec.schema_name,
+                    spec.schema_encoding,
+                    spec.schema_data,
+                ))
                 .message_encoding(spec.message_encoding)
                 .context(&ctx)
                 .build_raw()
@@ -90,7 +100,16 @@ impl LiveServer {
             config.record.frames = keepsight_config::FrameStorage::Lossless;
             std::thread::Builder::new()
                 .name("live-view".into())
-                .spawn(move || relay(&ns, credentials, &config, LiveChannels(channels), &stop, &ready_tx))
+                .spawn(move || {
+                    relay(
+                        &ns,
+                        credentials,
+                        &config,
+                        LiveChannels(channels),
+                        &stop,
+                        &ready_tx,
+                    )
+                })
                 .map_err(|e| LiveError::Failed(format!("--live: cannot start its thread: {e}")))?
         };
         ready_rx
@@ -197,7 +216,13 @@ mod tests {
     #[test]
     fn a_bare_port_is_loopback_and_other_addresses_are_explicit() {
         assert_eq!(parse_addr("8765").unwrap().to_string(), "127.0.0.1:8765");
-        assert_eq!(parse_addr("0.0.0.0:9000").unwrap().to_string(), "0.0.0.0:9000");
-        assert!(matches!(parse_addr("localhost"), Err(LiveError::BadInput(_))));
+        assert_eq!(
+            parse_addr("0.0.0.0:9000").unwrap().to_string(),
+            "0.0.0.0:9000"
+        );
+        assert!(matches!(
+            parse_addr("localhost"),
+            Err(LiveError::BadInput(_))
+        ));
     }
 }

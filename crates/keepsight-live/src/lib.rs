@@ -14,9 +14,9 @@
 pub mod cli;
 pub mod decode;
 pub mod discover;
+mod error;
 pub mod foxglove_live;
 pub mod hooks;
-mod error;
 pub mod ls;
 mod observer;
 pub mod procstat;
@@ -28,6 +28,6 @@ pub mod tap;
 pub mod top;
 
 pub use error::LiveError;
-pub use observer::Observer;
 pub use hooks::RunHooks;
+pub use observer::Observer;
 pub use runinfo::{RunInfo, RunInfoWriter, ServiceInfo};

@@ -104,7 +104,9 @@ impl RateWindow {
 
 /// The `hz` line: `plant/state: 851.20 Hz  period mean 1.175 ms  min ...  seq 1000.0/s`.
 pub fn text_line(topic: &str, s: &RateStats) -> String {
-    let seq = s.seq_rate_hz.map_or(String::new(), |r| format!("  seq {r:.1}/s"));
+    let seq = s
+        .seq_rate_hz
+        .map_or(String::new(), |r| format!("  seq {r:.1}/s"));
     format!(
         "{topic}: {:.2} Hz  period mean {:.3} ms  min {:.3} ms  max {:.3} ms  std {:.3} ms  window {} periods{seq}",
         s.rate_hz, s.period_mean_ms, s.period_min_ms, s.period_max_ms, s.period_std_ms, s.periods

@@ -60,7 +60,12 @@ pub struct RunInfo {
 
 impl RunInfo {
     /// The static part of a run's info; services are filled in by [`RunInfoWriter::update`].
-    pub fn new(run_id: &str, config: &keepsight_config::Config, config_file: &Path, out_dir: &Path) -> Self {
+    pub fn new(
+        run_id: &str,
+        config: &keepsight_config::Config,
+        config_file: &Path,
+        out_dir: &Path,
+    ) -> Self {
         RunInfo {
             run_id: run_id.to_owned(),
             scenario: config.scenario.name.clone(),
@@ -187,9 +192,15 @@ mod tests {
         let back = RunInfo::read(dir.path()).unwrap();
         assert_eq!(back.services, vec![svc]);
         assert_eq!(back, *w.info());
-        assert!(RunInfoWriter::start(dir.path(), info()).is_err(), "a second holder");
+        assert!(
+            RunInfoWriter::start(dir.path(), info()).is_err(),
+            "a second holder"
+        );
         drop(w);
         assert!(!lock_held(dir.path()));
-        assert!(RunInfo::read(dir.path()).is_ok(), "the file outlives a dead supervisor");
+        assert!(
+            RunInfo::read(dir.path()).is_ok(),
+            "the file outlives a dead supervisor"
+        );
     }
 }

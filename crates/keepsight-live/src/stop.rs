@@ -16,9 +16,8 @@ const SUPERVISOR_COMM: &str = "keepsight";
 /// Checks that `pid` is a keepsight supervisor of this user.
 fn check_supervisor(pid: u32) -> Result<(), LiveError> {
     let proc_dir = format!("/proc/{pid}");
-    let meta = std::fs::metadata(&proc_dir).map_err(|_| {
-        LiveError::Failed(format!("stop: supervisor pid {pid} is gone"))
-    })?;
+    let meta = std::fs::metadata(&proc_dir)
+        .map_err(|_| LiveError::Failed(format!("stop: supervisor pid {pid} is gone")))?;
     // SAFETY: getuid has no preconditions.
     let uid = unsafe { libc::getuid() };
     if meta.uid() != uid {

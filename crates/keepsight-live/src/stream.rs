@@ -32,7 +32,9 @@ pub enum StreamEnd {
 /// Writes one line to stdout; a closed pipe is reported, not an error.
 fn out_line(line: &str) -> Result<(), ()> {
     let mut out = std::io::stdout().lock();
-    writeln!(out, "{line}").and_then(|_| out.flush()).map_err(|_| ())
+    writeln!(out, "{line}")
+        .and_then(|_| out.flush())
+        .map_err(|_| ())
 }
 
 /// Polls `tap` every [`POLL`] and calls `each` with the queue's messages; `each` says when

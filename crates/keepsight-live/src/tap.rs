@@ -38,13 +38,17 @@ impl TopicTap {
     /// Subscribes `topic`.
     pub fn open(observer: &Observer, topic: TopicId) -> Result<TopicTap, LiveError> {
         Ok(match topic {
-            TopicId::CameraFrame => TopicTap::Frame(observer.frame_subscriber(topics::CAMERA_FRAME)?),
+            TopicId::CameraFrame => {
+                TopicTap::Frame(observer.frame_subscriber(topics::CAMERA_FRAME)?)
+            }
             TopicId::VisionPose => TopicTap::Pose(observer.subscriber(topics::VISION_POSE)?),
             TopicId::ControlCommand => {
                 TopicTap::Command(observer.subscriber(topics::CONTROL_COMMAND)?)
             }
             TopicId::PlantState => TopicTap::State(observer.subscriber(topics::PLANT_STATE)?),
-            TopicId::ControlStatus => TopicTap::Status(observer.subscriber(topics::CONTROL_STATUS)?),
+            TopicId::ControlStatus => {
+                TopicTap::Status(observer.subscriber(topics::CONTROL_STATUS)?)
+            }
         })
     }
 

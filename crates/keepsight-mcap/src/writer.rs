@@ -194,7 +194,13 @@ pub trait ChannelSink {
 }
 
 impl ChannelSink for RecordingWriter {
-    fn write(&mut self, c: Channel, log_ns: u64, publish_ns: u64, data: &[u8]) -> Result<(), WriteError> {
+    fn write(
+        &mut self,
+        c: Channel,
+        log_ns: u64,
+        publish_ns: u64,
+        data: &[u8],
+    ) -> Result<(), WriteError> {
         RecordingWriter::write(self, c, log_ns, publish_ns, data)
     }
 }
@@ -217,4 +223,3 @@ pub fn check_record_path(path: &Path, in_process: bool) -> Result<(), &'static s
     }
     Ok(())
 }
-

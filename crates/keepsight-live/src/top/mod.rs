@@ -44,7 +44,11 @@ impl Taps {
     }
 }
 
-fn snapshot(observer: &Observer, model: &mut TopModel, last: &mut Option<crate::RunInfo>) -> Option<Snapshot> {
+fn snapshot(
+    observer: &Observer,
+    model: &mut TopModel,
+    last: &mut Option<crate::RunInfo>,
+) -> Option<Snapshot> {
     let live = observer.run_live();
     if live && let Some(info) = observer.info() {
         *last = Some(info);
@@ -109,7 +113,8 @@ pub fn interactive(observer: &Observer) -> Result<u8, LiveError> {
             && let Ok(Event::Key(k)) = event::read()
             && k.kind == KeyEventKind::Press
         {
-            let ctrl_c = k.code == KeyCode::Char('c') && k.modifiers.contains(KeyModifiers::CONTROL);
+            let ctrl_c =
+                k.code == KeyCode::Char('c') && k.modifiers.contains(KeyModifiers::CONTROL);
             if matches!(k.code, KeyCode::Char('q') | KeyCode::Esc) || ctrl_c {
                 return Ok(0);
             }

@@ -225,7 +225,10 @@ impl TopModel {
             }
         }
         c.mode = mode;
-        c.goal_reached = v.get("goal_reached").and_then(Value::as_bool).unwrap_or(false);
+        c.goal_reached = v
+            .get("goal_reached")
+            .and_then(Value::as_bool)
+            .unwrap_or(false);
         c.e_r_m = v.get("e_r_m").and_then(Value::as_f64);
         c.e_theta_rad = v.get("e_theta_rad").and_then(Value::as_f64);
         for (hist, val) in [
@@ -270,7 +273,8 @@ impl TopModel {
             .map(|t| {
                 let stats = self.topics.get(&t.id);
                 let rate = stats.and_then(|s| s.rate.stats());
-                let mut lat: Vec<u64> = stats.map_or(Vec::new(), |s| s.latencies_ns.iter().copied().collect());
+                let mut lat: Vec<u64> =
+                    stats.map_or(Vec::new(), |s| s.latencies_ns.iter().copied().collect());
                 lat.sort_unstable();
                 TopicRow {
                     topic: t.name,
@@ -303,7 +307,12 @@ mod tests {
 
     fn info() -> RunInfo {
         let config = keepsight_config::parse("t.toml", "", &[]).unwrap();
-        RunInfo::new("run-1-abc", &config, std::path::Path::new("c"), std::path::Path::new("o"))
+        RunInfo::new(
+            "run-1-abc",
+            &config,
+            std::path::Path::new("c"),
+            std::path::Path::new("o"),
+        )
     }
 
     #[test]
@@ -324,15 +333,36 @@ mod tests {
         }
         let s = m.snapshot(&info(), false);
         let pose = s.topics.iter().find(|t| t.topic == "vision/pose").unwrap();
-        assert!((pose.rate_hz.unwrap() - 1e3 / 33.0).abs() < 1e-6, "{pose:?}");
+        assert!(
+            (pose.rate_hz.unwrap() - 1e3 / 33.0).abs() < 1e-6,
+            "{pose:?}"
+        );
         assert_eq!(pose.latency_p50_ms, Some(4.0));
         assert_eq!(pose.hop, "capture->pose");
-        assert_eq!(s.frames, FramesView { captured: 13, dropped: 2 });
-        let modes: Vec<_> = s.controller.mode_history.iter().map(|c| c.mode.as_str()).collect();
+        assert_eq!(
+            s.frames,
+            FramesView {
+                captured: 13,
+                dropped: 2
+            }
+        );
+        let modes: Vec<_> = s
+            .controller
+            .mode_history
+            .iter()
+            .map(|c| c.mode.as_str())
+            .collect();
         assert_eq!(modes, ["drive-out", "drive-in"]);
         assert!((s.controller.mode_history[1].at_s - 0.198).abs() < 1e-9);
         assert_eq!(s.controller.e_r_history_m.len(), 11);
         assert_eq!(s.services[0].name, "supervisor");
-        assert!(s.topics.iter().find(|t| t.topic == "plant/state").unwrap().rate_hz.is_none());
+        assert!(
+            s.topics
+                .iter()
+                .find(|t| t.topic == "plant/state")
+                .unwrap()
+                .rate_hz
+                .is_none()
+        );
     }
 }

@@ -38,7 +38,8 @@ pub fn draw(f: &mut Frame, s: &Snapshot) {
             r.pid.map_or("-".into(), |p| p.to_string()),
             r.state.clone(),
             opt(r.cpu_percent, 1),
-            r.rss_kib.map_or("-".into(), |k| format!("{:.1}", k as f64 / 1024.0)),
+            r.rss_kib
+                .map_or("-".into(), |k| format!("{:.1}", k as f64 / 1024.0)),
             r.restarts.to_string(),
         ])
     });

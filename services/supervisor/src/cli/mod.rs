@@ -133,7 +133,9 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode, CliError> {
         Command::Doctor(args) => doctor::run(&args),
         Command::Live(cmd) => match keepsight_live::cli::dispatch(&cmd) {
             Ok(code) => Ok(ExitCode::from(code)),
-            Err(e @ keepsight_live::LiveError::BadInput(_)) => Err(CliError::BadInput(e.to_string())),
+            Err(e @ keepsight_live::LiveError::BadInput(_)) => {
+                Err(CliError::BadInput(e.to_string()))
+            }
             Err(e) => Err(CliError::Failed(anyhow::anyhow!(e))),
         },
     }
