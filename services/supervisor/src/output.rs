@@ -5,8 +5,8 @@
 pub use keepsight_report::output::*;
 pub use keepsight_report::output_files::{RUN_FILES, SWEEP_FILES, log_file};
 
-fn services() -> [&'static str; 4] {
-    crate::run::services::ServiceKind::ALL.map(|k| k.name())
+fn services() -> Vec<&'static str> {
+    crate::run::services::ServiceKind::ALL.iter().map(|k| k.name()).collect()
 }
 
 /// Every file keepsight writes in a run directory (outputs and logs).
