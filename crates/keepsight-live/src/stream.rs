@@ -139,9 +139,7 @@ pub fn hz(
                 return None;
             }
             next_report += Duration::from_secs(1);
-            let Some(s) = window.borrow().stats() else {
-                return None;
-            };
+            let s = window.borrow().stats()?;
             let line = if json {
                 let mut v = serde_json::to_value(s).expect("plain numbers");
                 v["topic"] = topic.into();

@@ -6,7 +6,10 @@ pub use keepsight_report::output::*;
 pub use keepsight_report::output_files::{RUN_FILES, SWEEP_FILES, log_file};
 
 fn services() -> Vec<&'static str> {
-    crate::run::services::ServiceKind::ALL.iter().map(|k| k.name()).collect()
+    crate::run::services::ServiceKind::ALL
+        .iter()
+        .map(|k| k.name())
+        .collect()
 }
 
 /// Every file keepsight writes in a run directory (outputs and logs).

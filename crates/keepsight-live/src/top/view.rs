@@ -115,13 +115,13 @@ pub fn draw(f: &mut Frame, s: &Snapshot) {
     f.render_widget(
         Sparkline::default()
             .block(Block::bordered().title("|e_r|"))
-            .data(&scaled(&c.e_r_history_m)),
+            .data(scaled(&c.e_r_history_m)),
         left,
     );
     f.render_widget(
         Sparkline::default()
             .block(Block::bordered().title("|e_theta|"))
-            .data(&scaled(&c.e_theta_history_rad)),
+            .data(scaled(&c.e_theta_history_rad)),
         right,
     );
 }
