@@ -180,3 +180,43 @@ mod tests {
         );
     }
 }
+
+/// Numbers the camera's incarnations in `rows` (sorted by capture time): one camera process
+/// numbers its frames upwards from 0, so wherever `frame_seq` does not increase, a restarted
+/// camera took over and the epoch goes up by one. `(frame_epoch, frame_seq)` then identifies
+/// each frame of the run.
+pub fn number_frame_epochs(rows: &mut [FrameLatency]) {
+    let mut epoch = 0;
+    let mut last_seq: Option<u64> = None;
+    for r in rows.iter_mut() {
+        if last_seq.is_some_and(|prev| r.frame_seq <= prev) {
+            epoch += 1;
+        }
+        last_seq = Some(r.frame_seq);
+        r.frame_epoch = epoch;
+    }
+}
+
+/// Messages missing from a topic's sequence numbers, as the recorder saw them.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct Gaps {
+    /// Plant states missing (lockstep: every state has the next seq; realtime states are
+    /// per plant step and may skip steps by design, so this counts only in lockstep).
+    pub plant_states: u64,
+    /// Commands missing (command seq increases by 1 per command of one controller process).
+    pub commands: u64,
+    /// Frames without a pose: frames the estimator skipped (latest-frame-only) or poses the
+    /// recorder lost.
+    pub pose_frames: u64,
+}
+
+/// Adds the gap between `last` and `seq` to `count` and remembers `seq` (a restart that
+/// resets the sequence is not a gap).
+pub fn track_gap(last: &mut Option<u64>, seq: u64, count: &mut u64) {
+    if let Some(prev) = *last
+        && seq > prev + 1
+    {
+        *count += seq - prev - 1;
+    }
+    *last = Some(seq);
+}

@@ -6,7 +6,7 @@
 //! injector), [`stop_policy`] (when the run ends), [`taps`] (what the supervisor records),
 //! [`progress`] (the progress line); [`supervise`] wires them into one wait loop.
 
-pub mod drive_report;
+pub use keepsight_report::drive as drive_report;
 pub mod error;
 pub mod fault;
 pub mod figures;

@@ -11,7 +11,7 @@
 //! repeat across the incarnations of a service (they run one after the other).
 
 use crate::run::drive_report::{DriveReport, LinkLog, TruthTrack};
-use crate::run::latency::{FrameLatency, PipelineLatency};
+use crate::run::latency::{FrameLatency, PipelineLatency, number_frame_epochs};
 use crate::run::taps::Tap;
 use crate::trajectory::TrajectoryRow;
 use keepsight_config::{Config, Timing};
@@ -19,6 +19,8 @@ use keepsight_geometry::{LedProjection, Polar, wrap_angle};
 use keepsight_msgs::{
     ControlMode, ControlStatus, Direction, PlantState, PoseEstimate, SampleOrigin, VelocityCommand,
 };
+pub use keepsight_report::latency::Gaps;
+use keepsight_report::latency::track_gap;
 use std::collections::{BTreeMap, HashMap, HashSet};
 
 /// Identity of a command across controller restarts: `(seq, publish_time_ns)`.
@@ -62,30 +64,6 @@ pub struct Recorder {
     /// The robot's true pose when a motor emulator stands in for it (`sim/truth`).
     truth: TruthTrack,
     link: LinkLog,
-}
-
-/// Messages missing from a topic's sequence numbers, as the recorder saw them.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
-pub struct Gaps {
-    /// Plant states missing (lockstep: every state has the next seq; realtime states are
-    /// per plant step and may skip steps by design, so this counts only in lockstep).
-    pub plant_states: u64,
-    /// Commands missing (command seq increases by 1 per command of one controller process).
-    pub commands: u64,
-    /// Frames without a pose: frames the estimator skipped (latest-frame-only) or poses the
-    /// recorder lost.
-    pub pose_frames: u64,
-}
-
-/// Adds the gap between `last` and `seq` to `count` and remembers `seq` (a restart that
-/// resets the sequence is not a gap).
-fn track_gap(last: &mut Option<u64>, seq: u64, count: &mut u64) {
-    if let Some(prev) = *last
-        && seq > prev + 1
-    {
-        *count += seq - prev - 1;
-    }
-    *last = Some(seq);
 }
 
 impl Recorder {
@@ -337,22 +315,6 @@ impl Recorder {
                 }
             })
             .collect()
-    }
-}
-
-/// Numbers the camera's incarnations in `rows` (sorted by capture time): one camera process
-/// numbers its frames upwards from 0, so wherever `frame_seq` does not increase, a restarted
-/// camera took over and the epoch goes up by one. `(frame_epoch, frame_seq)` then identifies
-/// each frame of the run.
-pub fn number_frame_epochs(rows: &mut [FrameLatency]) {
-    let mut epoch = 0;
-    let mut last_seq: Option<u64> = None;
-    for r in rows.iter_mut() {
-        if last_seq.is_some_and(|prev| r.frame_seq <= prev) {
-            epoch += 1;
-        }
-        last_seq = Some(r.frame_seq);
-        r.frame_epoch = epoch;
     }
 }
 
