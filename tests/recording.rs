@@ -120,23 +120,26 @@ fn read_back(file: &RecordingFile) -> Result<ReadBack, String> {
     })
 }
 
+/// The frame numbers of the recorded frame headers, in file order.
+fn frame_seqs(file: &RecordingFile) -> Vec<u64> {
+    let mut seqs = Vec::new();
+    file.for_each_message(|c, m| {
+        if c.topic == "camera/frame" {
+            let v: Value = serde_json::from_slice(&m.data).unwrap();
+            seqs.push(v["seq"].as_u64().unwrap());
+        }
+    })
+    .unwrap();
+    seqs
+}
+
+/// The paper config as is (the EKF on): every frame recorded, however loaded the machine
+/// (the lockstep plant waits for the recorder), and a bit-exact replay.
 #[test]
-#[ignore = "open defect (issue 13): under load the recorder loses lockstep frames (1197 of 1214 recorded in the last run), so counts and replay differ; run with --ignored"]
 fn a_lockstep_recording_reads_back_and_replays_bit_exact() {
     let sb = Sandbox::new();
     let mcap = sb.out.path().join("paper.mcap");
-    // Without the pose filter: with the EKF, the live run's filter takes some commands in
-    // an order strict lockstep replay does not reproduce (docs/recording.md).
-    let run = sb.run(
-        "paper",
-        PAPER,
-        &[
-            "--set",
-            "estimator.filter=\"none\"",
-            "--record",
-            mcap.to_str().unwrap(),
-        ],
-    );
+    let run = sb.run("paper", PAPER, &["--record", mcap.to_str().unwrap()]);
     run.assert_exit(0);
     let summary = run.summary();
     let file = RecordingFile::open(&mcap).unwrap();
@@ -168,6 +171,10 @@ fn a_lockstep_recording_reads_back_and_replays_bit_exact() {
             "{topic}"
         );
     }
+    // Every frame from the first to the last, each once.
+    let seqs = frame_seqs(&file);
+    let expected: Vec<u64> = (0..seqs.len() as u64).collect();
+    assert!(seqs == expected, "frames missing or repeated: {seqs:?}");
     // One frame, one pose and one command per frame of the run; a state per frame.
     let frames = rb.counts["/camera/image"];
     assert_eq!(rb.counts["camera/frame"], frames);
@@ -204,6 +211,7 @@ fn a_lockstep_recording_reads_back_and_replays_bit_exact() {
     );
     assert!(meta["keepsight.config"]["toml"].contains("[controller]"));
     assert_eq!(meta["keepsight.end"]["frames_dropped"], "0");
+    assert_eq!(meta["keepsight.end"]["frames_missing"], "0");
     assert_eq!(attachments[0].name, "paper.toml");
     assert!(
         rb.events

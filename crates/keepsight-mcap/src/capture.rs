@@ -5,6 +5,7 @@
 //! through the same queue.
 
 use crate::encoder::{Encoder, Item};
+use crate::take::{self, FrameCounters, FrameLoss, FrameTaker};
 use crate::writer::{ChannelStats, RecordingWriter, WriteError};
 use crate::{Channel, logs};
 use crossbeam::channel::{Receiver, Sender, bounded};
@@ -15,12 +16,13 @@ use std::collections::BTreeMap;
 use std::ops::ControlFlow;
 use std::path::PathBuf;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::thread::JoinHandle;
 use std::time::Duration;
 
 /// Frames the queue between capture and writer holds at most (about 40 MB of VGA frames);
-/// a frame beyond is dropped and counted.
+/// beyond, a realtime capture drops and counts a frame, a lockstep one waits (see
+/// [`crate::take`]).
 pub const QUEUE_FRAMES: usize = 128;
 /// Nice value of the writer thread.
 pub const WRITER_NICE: libc::c_int = 19;
@@ -68,7 +70,7 @@ pub struct Capture {
     stop: Arc<AtomicBool>,
     capture: Option<JoinHandle<()>>,
     writer: Option<JoinHandle<Result<BTreeMap<Channel, ChannelStats>, WriteError>>>,
-    frames_dropped: Arc<AtomicU64>,
+    counters: Arc<FrameCounters>,
 }
 
 /// How a recording ended.
@@ -76,8 +78,35 @@ pub struct Capture {
 pub struct CaptureSummary {
     /// Messages and bytes per channel.
     pub channels: BTreeMap<Channel, ChannelStats>,
-    /// Frames the capture saw but could not queue (the writer fell behind).
-    pub frames_dropped: u64,
+    /// Frames the recording lacks (dropped or missing).
+    pub loss: FrameLoss,
+}
+
+impl CaptureSummary {
+    /// Logs how the recording ended: loudly when it lacks frames (`lockstep`: that should
+    /// not happen, the plant waits for the recorder).
+    pub fn log(&self, lockstep: bool) {
+        let FrameLoss { dropped, missing } = self.loss;
+        if missing > 0 && lockstep {
+            tracing::error!(
+                frames_missing = missing,
+                "the lockstep recording is incomplete: frames were overwritten before the recorder read them"
+            );
+        } else if missing > 0 {
+            tracing::warn!(
+                frames_missing = missing,
+                "the recorder was too slow to read some frames before the camera replaced them"
+            );
+        }
+        if dropped > 0 {
+            tracing::warn!(
+                frames_dropped = dropped,
+                "the recording could not keep up: frames were dropped"
+            );
+        }
+        let messages: u64 = self.channels.values().map(|c| c.messages).sum();
+        tracing::info!(messages, "recording finished");
+    }
 }
 
 impl Capture {
@@ -92,8 +121,8 @@ impl Capture {
         let mut writer = RecordingWriter::create(&request.path, &Channel::set(jpeg))?;
         crate::encoder::write_header(&mut writer, &request)?;
         let (tx, rx) = bounded::<Item>(QUEUE_ITEMS);
-        let queued_frames = Arc::new(AtomicUsize::new(0));
-        let encoder = Encoder::new(&request.config, queued_frames.clone());
+        let counters = Arc::new(FrameCounters::default());
+        let encoder = Encoder::new(&request.config, counters.clone());
         let writer_thread = std::thread::Builder::new()
             .name("mcap-writer".into())
             .spawn(move || write_loop(writer, encoder, rx))
@@ -102,17 +131,23 @@ impl Capture {
                 reason: format!("cannot start the writer thread: {e}"),
             })?;
         let stop = Arc::new(AtomicBool::new(false));
-        let frames_dropped = Arc::new(AtomicU64::new(0));
         let (ready_tx, ready_rx) = bounded(1);
         let capture_thread = {
             let (ns, tx, stop) = (ns.clone(), tx.clone(), stop.clone());
-            let counters = (frames_dropped.clone(), queued_frames);
+            let counters = counters.clone();
             let request = request.clone();
             let path = request.path.clone();
             std::thread::Builder::new()
                 .name("mcap-capture".into())
                 .spawn(move || {
-                    capture_loop(&ns, credentials, &request, &tx, &stop, &counters, &ready_tx)
+                    capture_loop(
+                        &ns,
+                        credentials,
+                        &request,
+                        (&tx, &stop),
+                        &counters,
+                        &ready_tx,
+                    )
                 })
                 .map_err(|e| WriteError {
                     path,
@@ -123,7 +158,9 @@ impl Capture {
             .recv()
             .unwrap_or_else(|_| Err("the capture thread ended before it was ready".into()));
         if let Err(reason) = ready {
-            let _ = tx.send(Item::Finish { frames_dropped: 0 });
+            let _ = tx.send(Item::Finish {
+                loss: FrameLoss::default(),
+            });
             let _ = writer_thread.join();
             let _ = capture_thread.join();
             return Err(WriteError {
@@ -136,7 +173,7 @@ impl Capture {
             stop,
             capture: Some(capture_thread),
             writer: Some(writer_thread),
-            frames_dropped,
+            counters,
         })
     }
 
@@ -158,8 +195,8 @@ impl Capture {
         if let Some(c) = self.capture.take() {
             let _ = c.join();
         }
-        let frames_dropped = self.frames_dropped.load(Ordering::SeqCst);
-        let _ = self.tx.send(Item::Finish { frames_dropped });
+        let loss = self.counters.loss();
+        let _ = self.tx.send(Item::Finish { loss });
         let channels = match self.writer.take() {
             Some(w) => w.join().unwrap_or_else(|_| {
                 Err(WriteError {
@@ -169,10 +206,7 @@ impl Capture {
             })?,
             None => BTreeMap::new(),
         };
-        Ok(CaptureSummary {
-            channels,
-            frames_dropped,
-        })
+        Ok(CaptureSummary { channels, loss })
     }
 }
 
@@ -192,7 +226,7 @@ fn write_loop(
     rx: Receiver<Item>,
 ) -> Result<BTreeMap<Channel, ChannelStats>, WriteError> {
     // Below the run's processes and the capture thread: the writer uses the CPU they leave
-    // (in lockstep the plant waits for it, see `throttle`; in realtime it must not delay
+    // (in lockstep the plant waits for it, see `take`; in realtime it must not delay
     // the loop).
     // SAFETY: setpriority on this thread's own id has no memory preconditions.
     unsafe {
@@ -205,9 +239,9 @@ fn write_loop(
     let mut failed: Option<WriteError> = None;
     loop {
         let item = match rx.recv_timeout(Duration::from_millis(200)) {
-            Ok(Item::Finish { frames_dropped }) => {
+            Ok(Item::Finish { loss }) => {
                 if failed.is_none()
-                    && let Err(e) = encoder.write_end(&mut writer, frames_dropped)
+                    && let Err(e) = encoder.write_end(&mut writer, loss)
                 {
                     failed = Some(e);
                 }
@@ -246,21 +280,22 @@ fn capture_loop(
     ns: &RunNamespace,
     credentials: Credentials,
     request: &CaptureRequest,
-    tx: &Sender<Item>,
-    stop: &AtomicBool,
-    (dropped, queued): &(Arc<AtomicU64>, Arc<AtomicUsize>),
+    (tx, stop): (&Sender<Item>, &AtomicBool),
+    counters: &Arc<FrameCounters>,
     ready: &Sender<Result<(), String>>,
 ) {
+    let lockstep = request.config.scenario.timing == keepsight_config::Timing::Lockstep;
     let opened = (|| {
         let me = Participant::join_with(ns, "recorder", credentials)?;
         let frames = me.frame_subscriber(topics::CAMERA_FRAME)?;
+        let acks = take::ack_publisher(&me, lockstep)?;
         let states: Subscriber<PlantState> = me.subscriber(topics::PLANT_STATE)?;
         let commands: Subscriber<VelocityCommand> = me.subscriber(topics::CONTROL_COMMAND)?;
         let poses: Subscriber<PoseEstimate> = me.subscriber(topics::VISION_POSE)?;
         let status: Subscriber<ControlStatus> = me.subscriber(topics::CONTROL_STATUS)?;
-        Ok::<_, keepsight_ipc::IpcError>((me, frames, states, commands, poses, status))
+        Ok::<_, keepsight_ipc::IpcError>((me, frames, acks, states, commands, poses, status))
     })();
-    let (_me, frames, states, commands, poses, status) = match opened {
+    let (_me, frames, acks, states, commands, poses, status) = match opened {
         Ok(ports) => {
             let _ = ready.send(Ok(()));
             ports
@@ -271,9 +306,7 @@ fn capture_loop(
         }
     };
     let every_n = u64::from(request.config.record.frame_every_n.max(1));
-    let mut throttle = crate::throttle::Throttle::new(
-        request.config.scenario.timing == keepsight_config::Timing::Lockstep,
-    );
+    let mut taker = FrameTaker::new(acks, every_n, counters.clone(), (tx, stop));
     let mut tail = logs::LogTail::new(&request.log_dir);
     let send = |item: Item| {
         let _ = tx.send(item);
@@ -284,23 +317,15 @@ fn capture_loop(
         let _ = commands.drain(|c| send(Item::Command(*c)));
         let _ = status.drain(|s| send(Item::Status(*s)));
     };
-    let take_frame = || {
-        let _ = frames.drain(|frame| {
-            let header = *frame.header();
-            if header.seq % every_n != 0 {
-                return;
-            }
-            if queued.load(Ordering::Relaxed) >= QUEUE_FRAMES {
-                dropped.fetch_add(1, Ordering::Relaxed);
-                return;
-            }
-            let pixels = frame.pixels().to_vec();
-            queued.fetch_add(1, Ordering::Relaxed);
-            if tx.try_send(Item::Frame { header, pixels }).is_err() {
-                queued.fetch_sub(1, Ordering::Relaxed);
-                dropped.fetch_add(1, Ordering::Relaxed);
-            }
-        });
+    let send_logs = |tail: &mut logs::LogTail| {
+        for (service, level, line) in tail.poll() {
+            send(Item::Log {
+                channel: Channel::Log,
+                level,
+                name: service,
+                message: line,
+            });
+        }
     };
     let inputs = [
         WaitInput::new(Input::Frames, &frames),
@@ -311,21 +336,17 @@ fn capture_loop(
     ];
     let result = keepsight_ipc::run_wait_loop(&inputs, Some(Duration::from_millis(100)), |wake| {
         match wake {
-            Wake::Data(Input::Frames) => take_frame(),
-            Wake::Data(Input::Small) => drain_small(),
-            Wake::Tick => {
-                for (service, level, line) in tail.poll() {
-                    send(Item::Log {
-                        channel: Channel::Log,
-                        level,
-                        name: service,
-                        message: line,
-                    });
+            Wake::Data(Input::Frames) => {
+                // The small messages first: in lockstep the ack releases the plant.
+                drain_small();
+                if let Err(e) = taker.take(&frames) {
+                    tracing::warn!(error = %e, "recording: cannot take a frame");
                 }
             }
+            Wake::Data(Input::Small) => drain_small(),
+            Wake::Tick => send_logs(&mut tail),
             Wake::Deadline(_) | Wake::PublisherDied(_) => {}
         }
-        throttle.update(ns, queued.load(Ordering::Relaxed));
         if stop.load(Ordering::SeqCst) {
             ControlFlow::Break(())
         } else {
@@ -335,22 +356,8 @@ fn capture_loop(
     if let Err(e) = result {
         tracing::error!(error = %e, "recording: the capture loop failed");
     }
-    throttle.release();
-    if throttle.pauses > 0 {
-        tracing::debug!(
-            pauses = throttle.pauses,
-            "recording paused the lockstep plant to keep up"
-        );
-    }
     // What arrived while stopping.
-    take_frame();
+    let _ = taker.take(&frames);
     drain_small();
-    for (service, level, line) in tail.poll() {
-        send(Item::Log {
-            channel: Channel::Log,
-            level,
-            name: service,
-            message: line,
-        });
-    }
+    send_logs(&mut tail);
 }

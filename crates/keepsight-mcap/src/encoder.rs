@@ -4,6 +4,7 @@
 
 use crate::capture::CaptureRequest;
 use crate::channels::{Channel, encode_foxglove};
+use crate::take::{FrameCounters, FrameLoss};
 use crate::writer::{ChannelSink, RecordingWriter, WriteError};
 use crate::{raw, scene};
 use foxglove::messages::log::Level;
@@ -11,7 +12,7 @@ use keepsight_config::{Config, FrameStorage};
 use keepsight_msgs::{ControlStatus, FrameHeader, PlantState, PoseEstimate, VelocityCommand};
 use std::collections::BTreeMap;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::Ordering;
 
 /// Metadata record with the recording's identity.
 pub const META_RECORDING: &str = "keepsight";
@@ -51,8 +52,8 @@ pub enum Item {
     },
     /// The run is over: write the end record and finish the file.
     Finish {
-        /// Frames the capture had to drop.
-        frames_dropped: u64,
+        /// Frames the recording lacks.
+        loss: FrameLoss,
     },
 }
 
@@ -101,18 +102,18 @@ pub struct Encoder {
     now_ns: u64,
     statics_written: bool,
     last_phi_rad: f64,
-    queued_frames: Arc<AtomicUsize>,
+    counters: Arc<FrameCounters>,
 }
 
 impl Encoder {
-    /// An encoder for a run with `config`; `queued_frames` counts frames in the queue.
-    pub fn new(config: &Config, queued_frames: Arc<AtomicUsize>) -> Self {
+    /// An encoder for a run with `config`; `counters.queued` counts frames in the queue.
+    pub fn new(config: &Config, counters: Arc<FrameCounters>) -> Self {
         Encoder {
             config: config.clone(),
             now_ns: 0,
             statics_written: false,
             last_phi_rad: 0.0,
-            queued_frames,
+            counters,
         }
     }
 
@@ -160,7 +161,7 @@ impl Encoder {
     pub fn write(&mut self, w: &mut impl ChannelSink, item: Item) -> Result<(), WriteError> {
         match item {
             Item::Frame { header: h, pixels } => {
-                self.queued_frames.fetch_sub(1, Ordering::Relaxed);
+                self.counters.queued.fetch_sub(1, Ordering::AcqRel);
                 let t = h.capture_time_ns;
                 self.advance(w, t)?;
                 Self::json(
@@ -291,11 +292,12 @@ impl Encoder {
     pub fn write_end(
         &mut self,
         w: &mut RecordingWriter,
-        frames_dropped: u64,
+        loss: FrameLoss,
     ) -> Result<(), WriteError> {
         let mut end = BTreeMap::new();
         end.insert("finished".into(), "true".into());
-        end.insert("frames_dropped".into(), frames_dropped.to_string());
+        end.insert("frames_dropped".into(), loss.dropped.to_string());
+        end.insert("frames_missing".into(), loss.missing.to_string());
         w.metadata(META_END, end)
     }
 }

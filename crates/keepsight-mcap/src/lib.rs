@@ -16,11 +16,12 @@ pub mod logs;
 pub mod raw;
 pub mod reader;
 pub mod scene;
-pub mod throttle;
+pub mod take;
 pub mod writer;
 
 pub use capture::{Capture, CaptureRequest, CaptureSummary, EventSink};
 pub use channels::{Channel, ChannelSpec, encode_foxglove};
 pub use logs::{EventLayer, EventTap};
 pub use reader::{ReadError, RecordedChannel, RecordedMessage, RecordingFile};
+pub use take::FrameLoss;
 pub use writer::{ChannelStats, RecordingWriter, WriteError};

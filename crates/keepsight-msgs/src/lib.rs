@@ -213,6 +213,20 @@ pub struct MotorFault {
     pub link_outage_ns: u64,
 }
 
+/// How far a lockstep run's recorder has read `camera/frame`, published on `record/ack`
+/// after each frame it has copied out of shared memory. A lockstep plant that sees a
+/// recorder publishing here does not run more frames ahead of it than the recorder's frame
+/// queue holds, so the recording gets every frame.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[repr(C)]
+#[type_name("keepsight::RecorderAck_v1")]
+pub struct RecorderAck {
+    /// Ack number, increasing by 1 per ack.
+    pub seq: u64,
+    /// The newest frame sequence number the recorder has taken.
+    pub frame_seq: u64,
+}
+
 /// Controller status for the supervisor, published on `control/status`.
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
 #[repr(C)]
@@ -258,6 +272,7 @@ mod tests {
                 <ControlStatus as ZeroCopySend>::type_name(),
                 <SampleOrigin as ZeroCopySend>::type_name(),
                 <MotorFault as ZeroCopySend>::type_name(),
+                <RecorderAck as ZeroCopySend>::type_name(),
                 <FrameUserHeader as ZeroCopySend>::type_name(),
             ]
         };

@@ -9,8 +9,8 @@
 //! are [`Topic::new`] values of the same kind.
 
 use crate::{
-    ControlStatus, FrameUserHeader, MotorFault, PlantState, PoseEstimate, SampleOrigin,
-    VelocityCommand,
+    ControlStatus, FrameUserHeader, MotorFault, PlantState, PoseEstimate, RecorderAck,
+    SampleOrigin, VelocityCommand,
 };
 use core::marker::PhantomData;
 use iceoryx2::prelude::ZeroCopySend;
@@ -239,6 +239,16 @@ pub const SIM_TRUTH: Topic<PlantState> =
 /// [`MotorFault`]: supervisor (or a test) → motor emulator, fault injection.
 pub const MOTOR_FAULT: Topic<MotorFault> =
     Topic::new("motor/fault", SMALL_MESSAGE_QOS, PublisherPolicy::Shared);
+/// [`RecorderAck`]: a lockstep run's recorder → plant-sim (back-pressure: the plant waits
+/// until the recorder has taken all but [`RECORDER_MAX_LAG_FRAMES`] of the frames rendered).
+pub const RECORDER_ACK: Topic<RecorderAck> =
+    Topic::new("record/ack", SMALL_MESSAGE_QOS, PublisherPolicy::Single);
+
+/// Frames a lockstep plant may run ahead of the recorder's newest ack before it waits: with
+/// the next frame rendered, at most this many plus one frames are unread in the
+/// recorder's `camera/frame` queue, one less than it holds, so none is overwritten.
+pub const RECORDER_MAX_LAG_FRAMES: u64 = FRAME_QOS.subscriber_buffer as u64 - 2;
+
 /// [`ControlStatus`]: controller → supervisor.
 pub const CONTROL_STATUS: Topic<ControlStatus> =
     Topic::new("control/status", SMALL_MESSAGE_QOS, PublisherPolicy::Shared);

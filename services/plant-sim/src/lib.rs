@@ -13,12 +13,14 @@ mod actuation;
 pub mod drive;
 mod integrate;
 mod node;
+mod recorder_gate;
 
 pub use actuation::{Disturbance, slew};
 pub use drive::SimDrive;
 pub use integrate::{advance, exact_arc, rk4};
 pub use keepsight_drive::{HeldCommand, Watchdog};
 pub use node::LockstepPlant;
+pub use recorder_gate::RecorderGate;
 
 use keepsight_config::{Integrator, PlantConfig};
 use keepsight_msgs::{DriveLink, PlantState, Pose2, PoseSource, VelocityCommand, WatchdogState};

@@ -9,7 +9,8 @@
 //!   command arrives within two consecutive [`LOCKSTEP_WAIT`]s of wall time (a service died;
 //!   one wait alone may be a stop and continue of this process), it advances without one, so
 //!   the watchdog still stops the robot in scenario time. While the supervisor is stopped
-//!   (SIGSTOP, a debugger) it does not advance at all.
+//!   (SIGSTOP, a debugger) it does not advance at all. While a recorder acks frames on
+//!   `record/ack` it does not run ahead of it ([`RecorderGate`]).
 
 use keepsight_config::Timing;
 use keepsight_drive::Drive;
@@ -17,8 +18,8 @@ use keepsight_drive::drive::DriveNode;
 use keepsight_ipc::{
     IpcError, LoopExit, Publisher, Subscriber, WaitInput, Wake, monotonic_ns, try_run_wait_loop,
 };
-use keepsight_msgs::{PlantState, VelocityCommand, topics};
-use keepsight_plant_sim::{LockstepPlant, Plant, SimDrive};
+use keepsight_msgs::{PlantState, RecorderAck, VelocityCommand, topics};
+use keepsight_plant_sim::{LockstepPlant, Plant, RecorderGate, SimDrive};
 use keepsight_runtime::{Failure, ServiceContext};
 use std::ops::ControlFlow;
 use std::process::ExitCode;
@@ -47,7 +48,10 @@ fn run(ctx: &ServiceContext) -> Result<(), Failure> {
     let commands = ctx.participant.subscriber(topics::CONTROL_COMMAND)?;
     ctx.mark_ready();
     let exit = match cfg.scenario.timing {
-        Timing::Lockstep => lockstep(LockstepPlant::new(cfg), &states, &commands)?,
+        Timing::Lockstep => {
+            let acks = ctx.participant.subscriber(topics::RECORDER_ACK)?;
+            lockstep(LockstepPlant::new(cfg), &states, &commands, &acks)?
+        }
         Timing::Realtime => {
             let plant = Plant::new(&cfg.plant, cfg.scenario.start.to_pose(), cfg.scenario.seed);
             realtime(plant, cfg, &states, &commands)?
@@ -67,71 +71,85 @@ fn publish(states: &Publisher<PlantState>, state: PlantState, wake: bool) -> Res
     .map(|_| ())
 }
 
-/// Frame k's command (if it came) through the library's plant step; publishes state k+1.
-fn advance(
-    plant: &mut LockstepPlant,
-    states: &Publisher<PlantState>,
-    cmd: Option<VelocityCommand>,
-) -> Result<(), IpcError> {
-    if cmd.is_none() {
-        tracing::warn!(
-            frame = plant.frame(),
-            "no command for frame within 2 x {LOCKSTEP_WAIT:?}; advancing without"
-        );
-    }
-    let state = plant.step(cmd.as_ref(), |_| {});
-    publish(states, state, true)
+fn warn_no_command(plant: &LockstepPlant) {
+    tracing::warn!(
+        frame = plant.frame(),
+        "no command for frame within 2 x {LOCKSTEP_WAIT:?}; advancing without"
+    );
+}
+
+/// The lockstep plant's inputs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Input {
+    /// `control/command`.
+    Commands,
+    /// `record/ack` (a recording's progress).
+    Acks,
 }
 
 fn lockstep(
     mut plant: LockstepPlant,
     states: &Publisher<PlantState>,
     commands: &Subscriber<VelocityCommand>,
+    acks: &Subscriber<RecorderAck>,
 ) -> Result<LoopExit, IpcError> {
+    // Ports (and their services) exist before the first state: the camera renders frame 0
+    // only after it, and a recorder acks it.
     publish(states, plant.state(), true)?;
     let mut silent_deadlines = 0u32;
-    try_run_wait_loop(
-        &[WaitInput::with_deadline((), commands, LOCKSTEP_WAIT)],
-        None,
-        |wake| {
-            // Never run ahead of a stopped supervisor (SIGSTOP, a debugger): its queues
-            // would overflow and the record lose states (looked at every 16 steps, far
-            // within the queues). Lockstep time does not move
-            // meanwhile, so the result is the same however long the stop lasts.
-            while plant.frame().is_multiple_of(16)
-                && keepsight_runtime::process_state::parent_stopped()
-            {
-                keepsight_ipc::heartbeat::beat();
-                std::thread::sleep(SUPERVISOR_STOPPED_POLL);
-            }
-            match wake {
-                Wake::Data(()) => {
-                    let k = plant.frame();
-                    let mut matching = None;
-                    commands.drain(|c| {
-                        if c.source_frame_seq == k {
-                            matching = Some(*c);
-                        }
-                    })?;
-                    if matching.is_some() {
+    let mut gate = RecorderGate::default();
+    // Frame k's input once decided (its command, or none after two silent waits); the
+    // plant may still wait for the recorder before it advances.
+    let mut decided: Option<Option<VelocityCommand>> = None;
+    let inputs = [
+        WaitInput::with_deadline(Input::Commands, commands, LOCKSTEP_WAIT),
+        WaitInput::new(Input::Acks, acks),
+    ];
+    try_run_wait_loop(&inputs, None, |wake| {
+        // Never run ahead of a stopped supervisor (SIGSTOP, a debugger): its queues
+        // would overflow and the record lose states (looked at every 16 steps, far
+        // within the queues). Lockstep time does not move
+        // meanwhile, so the result is the same however long the stop lasts.
+        while plant.frame().is_multiple_of(16) && keepsight_runtime::process_state::parent_stopped()
+        {
+            keepsight_ipc::heartbeat::beat();
+            std::thread::sleep(SUPERVISOR_STOPPED_POLL);
+        }
+        match wake {
+            Wake::Data(Input::Commands) => {
+                let k = plant.frame();
+                commands.drain(|c| {
+                    if c.source_frame_seq == k {
+                        decided = Some(Some(*c));
                         silent_deadlines = 0;
-                        advance(&mut plant, states, matching)?;
                     }
-                }
-                // The first deadline after commands flowed may only mean that this process
-                // (or the whole run, Ctrl-Z) was stopped and has just continued, with the
-                // command on its way: advance without one only after a second full wait.
-                Wake::Deadline(()) => {
-                    silent_deadlines += 1;
-                    if silent_deadlines >= 2 {
-                        advance(&mut plant, states, None)?;
-                    }
-                }
-                Wake::PublisherDied(()) | Wake::Tick => {}
+                })?;
             }
-            Ok(ControlFlow::Continue(()))
-        },
-    )
+            // The first deadline after commands flowed may only mean that this process
+            // (or the whole run, Ctrl-Z) was stopped and has just continued, with the
+            // command on its way: advance without one only after a second full wait.
+            Wake::Deadline(Input::Commands) if decided.is_none() => {
+                silent_deadlines += 1;
+                if silent_deadlines >= 2 {
+                    warn_no_command(&plant);
+                    decided = Some(None);
+                }
+            }
+            Wake::Deadline(_) => tracing::warn!(
+                frame = plant.frame(),
+                frames_recorded = gate.taken(),
+                "waiting for the recorder"
+            ),
+            Wake::Data(Input::Acks) | Wake::PublisherDied(_) | Wake::Tick => {}
+        }
+        acks.drain(|a| gate.on_ack(a))?;
+        if decided.is_some() && gate.allows(plant.frame() + 1, acks.publisher_count() > 0) {
+            let cmd = decided.take().flatten();
+            let state = plant.step(cmd.as_ref(), |_| {});
+            publish(states, state, true)?;
+        }
+        Ok(ControlFlow::Continue(()))
+    })
 }
 
 /// The realtime plant: the drive kit's loop ([`DriveNode`]) over the simulated plant, one

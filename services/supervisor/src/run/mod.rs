@@ -335,7 +335,7 @@ fn supervise(
         taps.drain(tap, &mut recorder, missed_frames.as_mut(), |_, _| {});
     }
     taps.note_rejected(&mut recorder);
-    recording::finish(recording, stop);
+    recording::finish(recording, stop, config);
     if !recorder.foreign_samples_rejected.is_empty() {
         tracing::warn!(rejected = ?recorder.foreign_samples_rejected, "samples from processes outside the run were dropped");
     }

@@ -35,21 +35,12 @@ pub fn start(
 }
 
 /// Records the stop reason and finishes the file.
-pub fn finish(capture: Option<Capture>, stop: StopReason) {
+pub fn finish(capture: Option<Capture>, stop: StopReason, config: &Config) {
     let Some(capture) = capture else { return };
     tracing::info!(stop_reason = stop.name(), "run stopped");
     keepsight_mcap::logs::global_tap().disconnect();
     match capture.finish() {
-        Ok(summary) => {
-            if summary.frames_dropped > 0 {
-                tracing::warn!(
-                    frames_dropped = summary.frames_dropped,
-                    "the recording could not keep up: frames were dropped"
-                );
-            }
-            let messages: u64 = summary.channels.values().map(|c| c.messages).sum();
-            tracing::info!(messages, "recording finished");
-        }
+        Ok(summary) => summary.log(config.scenario.timing == keepsight_config::Timing::Lockstep),
         Err(e) => tracing::error!(error = %e, "the recording is incomplete"),
     }
 }
