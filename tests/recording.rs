@@ -221,7 +221,16 @@ fn a_lockstep_recording_reads_back_and_replays_bit_exact() {
         rb.events
     );
 
-    // Unchanged code and config: bit-exact.
+    // Recording does not change the lockstep run: the same trajectory without it.
+    let plain = sb.run("plain", PAPER, &[]);
+    plain.assert_exit(0);
+    let trajectory = |r: &keepsight_e2e::RunResult| std::fs::read(r.dir.join("trajectory.csv"));
+    assert!(
+        trajectory(&run).unwrap() == trajectory(&plain).unwrap(),
+        "trajectory.csv differs with --record"
+    );
+
+    // Unchanged code and config (the EKF on): bit-exact.
     let (out, json) = replay(&sb, &mcap, "same", &[]);
     assert_eq!(
         out.status.code(),
