@@ -252,6 +252,36 @@ fn a_lockstep_recording_reads_back_and_replays_bit_exact() {
         assert_eq!(j[k], 0.0, "{k}: {j:#}");
     }
 
+    // The replay recorded: every frame again, and replaying that file is bit-exact too.
+    let again = sb.out.path().join("replay.mcap");
+    let (out, _) = replay(
+        &sb,
+        &mcap,
+        "recorded",
+        &["--record", again.to_str().unwrap()],
+    );
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let replayed = RecordingFile::open(&again).unwrap();
+    assert!(replayed.is_complete());
+    assert_eq!(frame_seqs(&replayed), seqs);
+    let (meta, _) = replayed.metadata_and_attachments().unwrap();
+    assert_eq!(meta["keepsight.end"]["frames_missing"], "0");
+    let (out, json) = replay(&sb, &again, "replay-of-replay", &[]);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let j = json.unwrap();
+    assert_eq!(j["frames"].as_u64(), Some(frames), "{j:#}");
+    assert_eq!(j["bit_exact"], true, "{j:#}");
+
     // A changed gain: differences, frame by frame.
     let (out, json) = replay(
         &sb,
@@ -370,4 +400,35 @@ fn a_sigkilled_supervisor_leaves_every_closed_chunk_readable() {
         err.contains("killed.mcap") && err.contains("truncated"),
         "{err}"
     );
+}
+
+#[test]
+fn a_ground_truth_run_is_recorded_and_replay_says_why_it_cannot_rerun_it() {
+    let sb = Sandbox::new();
+    let mcap = sb.out.path().join("truth.mcap");
+    let run = sb.run(
+        "truth",
+        "configs/ideal-ground-truth.toml",
+        &["--set", SHORT_START, "--record", mcap.to_str().unwrap()],
+    );
+    run.assert_exit(0);
+    let file = RecordingFile::open(&mcap).unwrap();
+    assert!(file.is_complete());
+    let rb = read_back(&file).unwrap();
+    let seqs = frame_seqs(&file);
+    assert!(!seqs.is_empty());
+    assert!(
+        seqs == (0..seqs.len() as u64).collect::<Vec<_>>(),
+        "{seqs:?}"
+    );
+    assert_eq!(rb.counts["vision/pose"], rb.counts["/camera/image"]);
+    assert!(rb.counts["control/command"] >= rb.counts["vision/pose"]);
+    let (out, _) = replay(&sb, &mcap, "replay", &[]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("truth.mcap") && err.contains("ground-truth"),
+        "{err}"
+    );
+    assert!(sb.leftovers().is_empty(), "{:?}", sb.leftovers());
 }

@@ -1,12 +1,16 @@
 //! Runs the real pose-estimator and controller processes in a fresh run namespace and feeds
 //! them recorded frames in lockstep: frame k is published, then its pose and its command are
-//! awaited before frame k+1, so each process sees its inputs in the recorded order.
+//! awaited before frame k+1, so each process sees its inputs in the recorded order. With
+//! `--record`, the replay itself is recorded by the same capture as a run (and frame k+1
+//! waits until the recorder has taken frame k, so the new file has every frame).
 
 use foxglove::Decode;
 use foxglove::messages as fg;
 use keepsight_ipc::{Credentials, Participant, RunNamespace, RunToken, Subscriber};
-use keepsight_mcap::{Channel, RecordingFile, raw};
-use keepsight_msgs::{ControlStatus, FrameHeader, PoseEstimate, VelocityCommand, topics};
+use keepsight_mcap::{Capture, CaptureRequest, Channel, RecordingFile, raw};
+use keepsight_msgs::{
+    ControlStatus, FrameHeader, PoseEstimate, RecorderAck, VelocityCommand, topics,
+};
 use keepsight_runtime::process::{self, Launch};
 use std::path::{Path, PathBuf};
 use std::process::Child;
@@ -43,19 +47,28 @@ impl Drop for Children {
     }
 }
 
+/// Where and how the replay itself is recorded (`keepsight replay --record FILE.mcap`).
+#[derive(Debug, Clone)]
+pub struct RecordReplay {
+    /// The MCAP file to write.
+    pub path: PathBuf,
+    /// The replay's resolved config.
+    pub config: keepsight_config::Config,
+}
+
 /// Replays every recorded frame `wanted` accepts through the services started with
-/// `config_path` and `overrides`; their logs go to `log_dir`.
+/// `config_path` and `overrides`; their logs go to `log_dir`. `record`: record the replay.
 pub fn replay(
     file: &RecordingFile,
-    config_path: &Path,
-    overrides: &[String],
+    (config_path, overrides): (&Path, &[String]),
     log_dir: &Path,
+    record: Option<&RecordReplay>,
     wanted: impl Fn(u64) -> bool,
 ) -> Result<Vec<Replayed>, String> {
     let run_id = RunNamespace::fresh_run_id(std::process::id());
     let ns = RunNamespace::new(&run_id).map_err(|e| e.to_string())?;
     ns.create().map_err(|e| e.to_string())?;
-    let result = replay_in(&ns, file, config_path, overrides, log_dir, wanted);
+    let result = replay_in(&ns, file, (config_path, overrides), log_dir, record, wanted);
     ns.cleanup_dead_nodes();
     if let Err(e) = ns.remove_all() {
         tracing::warn!(error = %e, "could not remove the replay's namespace");
@@ -66,21 +79,36 @@ pub fn replay(
 fn replay_in(
     ns: &RunNamespace,
     file: &RecordingFile,
-    config_path: &Path,
-    overrides: &[String],
+    (config_path, overrides): (&Path, &[String]),
     log_dir: &Path,
+    record: Option<&RecordReplay>,
     wanted: impl Fn(u64) -> bool,
 ) -> Result<Vec<Replayed>, String> {
     let token = RunToken::generate().map_err(|e| format!("cannot create a run token: {e}"))?;
-    let me = Participant::join_with(
-        ns,
-        "replay",
-        Credentials {
-            token,
-            incarnation: 0,
-        },
-    )
-    .map_err(|e| e.to_string())?;
+    let credentials = Credentials {
+        token,
+        incarnation: 0,
+    };
+    let me = Participant::join_with(ns, "replay", credentials).map_err(|e| e.to_string())?;
+    // Before the services start, like a run's recording.
+    let capture = match record {
+        Some(r) => Some(start_capture(
+            ns,
+            credentials,
+            r,
+            config_path,
+            overrides,
+            log_dir,
+        )?),
+        None => None,
+    };
+    let acks: Option<Subscriber<RecorderAck>> = match capture {
+        Some(_) => Some(
+            me.subscriber(topics::RECORDER_ACK)
+                .map_err(|e| e.to_string())?,
+        ),
+        None => None,
+    };
     let frames = me
         .frame_publisher(topics::CAMERA_FRAME, 16 << 20)
         .map_err(|e| e.to_string())?;
@@ -175,25 +203,58 @@ fn replay_in(
             h.stride_bytes = h.width_px;
             h.pixel_format = keepsight_msgs::PixelFormat::Gray8;
         }
-        match feed(&frames, (&poses, &commands, &status), h, &pixels) {
+        match feed(
+            &frames,
+            (&poses, &commands, &status, acks.as_ref()),
+            h,
+            &pixels,
+        ) {
             Ok(r) => out.push(r),
             Err(e) => failure = Some(e),
         }
     });
+    drop(children);
+    if let Some(c) = capture {
+        c.finish()
+            .map_err(|e| format!("the replay's recording: {e}"))?
+            .log(true);
+    }
     fed.map_err(|e| e.to_string())?;
     if let Some(f) = failure {
         return Err(f);
     }
-    drop(children);
     Ok(out)
+}
+
+fn start_capture(
+    ns: &RunNamespace,
+    credentials: Credentials,
+    r: &RecordReplay,
+    config_path: &Path,
+    overrides: &[String],
+    log_dir: &Path,
+) -> Result<Capture, String> {
+    std::fs::create_dir_all(log_dir).map_err(|e| format!("{}: {e}", log_dir.display()))?;
+    let request = CaptureRequest {
+        path: r.path.clone(),
+        config: r.config.clone(),
+        config_path: config_path.to_path_buf(),
+        overrides: overrides.to_vec(),
+        run_id: ns.run_id().to_owned(),
+        log_dir: log_dir.to_path_buf(),
+    };
+    let capture = Capture::start(ns, credentials, request).map_err(|e| e.to_string())?;
+    tracing::info!(file = %r.path.display(), "recording the replay");
+    Ok(capture)
 }
 
 fn feed(
     frames: &keepsight_ipc::FramePublisher,
-    (poses, commands, status): (
+    (poses, commands, status, acks): (
         &Subscriber<PoseEstimate>,
         &Subscriber<VelocityCommand>,
         &Subscriber<ControlStatus>,
+        Option<&Subscriber<RecorderAck>>,
     ),
     header: FrameHeader,
     pixels: &[u8],
@@ -209,7 +270,13 @@ fn feed(
     // command has reached every subscriber, the estimator's filter included: only then may
     // the next frame go out.
     let mut status_seen = false;
+    // Recording the replay: the recorder has taken this frame (none when not recording).
+    let mut recorded = acks.is_none();
     loop {
+        if let Some(acks) = acks {
+            acks.drain(|a| recorded |= a.frame_seq >= header.seq)
+                .map_err(|e| e.to_string())?;
+        }
         status
             .drain(|s| status_seen |= s.last_frame_seq == header.seq)
             .map_err(|e| e.to_string())?;
@@ -227,7 +294,7 @@ fn feed(
                 }
             })
             .map_err(|e| e.to_string())?;
-        if let (Some(p), Some(_), true) = (pose, command, status_seen) {
+        if let (Some(p), Some(_), true, true) = (pose, command, status_seen, recorded) {
             return Ok(Replayed {
                 header,
                 pose: p,

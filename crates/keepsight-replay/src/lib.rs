@@ -26,6 +26,8 @@ pub struct ReplayRequest {
     pub overrides: Vec<String>,
     /// Largest differences that count as equal.
     pub tolerance: Tolerance,
+    /// `--record FILE.mcap`: record the replay itself there.
+    pub record: Option<PathBuf>,
 }
 
 /// Why a replay could not be carried out.
@@ -82,11 +84,15 @@ pub fn run(request: &ReplayRequest) -> Result<ReplaySummary, ReplayError> {
     let bit_exact_possible =
         !realtime && recorded.frames == "lossless" && recorded.frame_every_n <= 1;
     let poses = &recorded.poses;
+    let record = request.record.as_ref().map(|path| driver::RecordReplay {
+        path: path.clone(),
+        config: config.clone(),
+    });
     let replayed = driver::replay(
         &recorded.file,
-        &config_path,
-        &overrides,
+        (&config_path, &overrides),
         &driver::log_dir(out),
+        record.as_ref(),
         |seq| poses.contains_key(&seq),
     )
     .map_err(ReplayError::Failed)?;

@@ -1,5 +1,5 @@
-//! `keepsight replay FILE.mcap [--out DIR] [--set KEY=TOML_VALUE]... [--tolerance NAME=VALUE]...`:
-//! exit 0 when nothing differs beyond the tolerance, 1 when something does, 2 on bad input.
+//! `keepsight replay FILE.mcap [--out DIR] [--set KEY=TOML_VALUE]... [--tolerance NAME=VALUE]...
+//! [--record FILE.mcap]`: exit 0 when nothing differs beyond the tolerance, 1 when something does, 2 on bad input.
 
 use super::CliError;
 use clap::Args;
@@ -22,6 +22,9 @@ pub struct ReplayArgs {
     /// omega_radps (repeatable; default 0: bit-exact).
     #[arg(long = "tolerance", value_name = "NAME=VALUE")]
     pub tolerance: Vec<String>,
+    /// Record the replay itself into FILE.mcap (the channels of `run --record`).
+    #[arg(long, value_name = "FILE.mcap")]
+    pub record: Option<PathBuf>,
 }
 
 /// Replays and prints the verdict.
@@ -38,6 +41,10 @@ pub fn run(args: &ReplayArgs) -> Result<ExitCode, CliError> {
             args.out.display()
         )));
     }
+    if let Some(p) = &args.record {
+        keepsight_mcap::writer::check_record_path(p, false)
+            .map_err(|r| CliError::BadInput(format!("--record: {}: {r}", p.display())))?;
+    }
     keepsight_runtime::init_logging();
     keepsight_ipc::signals::install();
     let request = ReplayRequest {
@@ -45,6 +52,7 @@ pub fn run(args: &ReplayArgs) -> Result<ExitCode, CliError> {
         out_dir: args.out.clone(),
         overrides: args.set.clone(),
         tolerance,
+        record: args.record.clone(),
     };
     let s = match keepsight_replay::run(&request) {
         Ok(s) => s,
