@@ -29,6 +29,7 @@ pub mod model;
 pub mod observed;
 pub mod observer;
 pub mod pipeline;
+pub mod recorded;
 pub mod svg;
 pub mod sysload;
 pub mod targets;
@@ -119,7 +120,8 @@ impl Plan {
             },
             transport_cases: Case::all(),
             pipeline: vec![
-                Variant::stock(30.0),
+                recorded::variants()[0],
+                recorded::variants()[1],
                 Variant::stock(120.0),
                 Variant {
                     cpu_latency_limit_us: Some(0),
@@ -268,6 +270,7 @@ pub fn run(opts: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchFile, Be
         }
     }
     let ratios = [
+        ("30fps-record", recorded::ratio(&bench.measurements)),
         ("30fps-loaded", loaded::ratio(&bench.measurements)),
         ("30fps-observed", observed::ratio(&bench.measurements)),
     ];
@@ -432,6 +435,12 @@ pub fn expected_ids(plan: &Plan) -> Vec<String> {
         .all(|l| plan.pipeline.contains(l))
     {
         v.push(observed::ratio_id());
+    }
+    if recorded::variants()
+        .iter()
+        .all(|l| plan.pipeline.contains(l))
+    {
+        v.push(recorded::ratio_id());
     }
     v.extend(ids::COMPUTE_OPS.iter().map(|op| ids::compute(op)));
     v

@@ -34,6 +34,8 @@ pub struct Variant {
     /// `keepsight top` and two `keepsight echo` attached while the run lasts
     /// ([`crate::observed`]).
     pub observers: bool,
+    /// The run is recorded (`--record`, [`crate::recorded`]).
+    pub record: bool,
 }
 
 impl Variant {
@@ -46,11 +48,12 @@ impl Variant {
             cpu_hogs: 0,
             pin_and_lock: false,
             observers: false,
+            record: false,
         }
     }
 
     /// Label used in measurement ids: `30fps`, `30fps-cpu-poll`, `30fps-rt`, `30fps-loaded`,
-    /// `30fps-loaded-rt`, `30fps-observed`.
+    /// `30fps-loaded-rt`, `30fps-observed`, `30fps-record`.
     pub fn label(&self) -> String {
         format!(
             "{}fps{}{}{}{}",
@@ -66,7 +69,8 @@ impl Variant {
             } else {
                 ""
             },
-            if self.observers { "-observed" } else { "" }
+            if self.observers { "-observed" } else { "" },
+            if self.record { "-record" } else { "" }
         )
     }
 
@@ -89,6 +93,9 @@ impl Variant {
         }
         if self.observers {
             s.push_str(", observed by keepsight top and two keepsight echo");
+        }
+        if self.record {
+            s.push_str(", recorded (--record, lossless frames)");
         }
         s
     }
@@ -225,6 +232,9 @@ pub fn run(
     let log2 = log.try_clone().map_err(|e| fail(format!("log: {e}")))?;
     let mut cmd = Command::new(&req.exe);
     cmd.arg("run").arg(&req.config).arg("--out").arg(&run_dir);
+    if req.variant.record {
+        cmd.arg("--record").arg(req.out_dir.join("run.mcap"));
+    }
     for o in req.overrides() {
         cmd.arg("--set").arg(o);
     }

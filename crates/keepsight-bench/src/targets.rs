@@ -83,6 +83,17 @@ pub fn evaluate(b: &BenchFile) -> Vec<Target> {
             2_000_000.0,
         ));
     }
+    v.push(Target::evaluate(
+        "recording-overhead-30fps",
+        format!(
+            "capture -> command p99 at 30 fps with --record / without, same bench run: at most {}x",
+            crate::recorded::MAX_P99_RATIO
+        ),
+        b.get(&crate::recorded::ratio_id()).and_then(|m| m.value),
+        "ratio",
+        "<=",
+        crate::recorded::MAX_P99_RATIO,
+    ));
     v
 }
 
