@@ -203,12 +203,13 @@ fn replay_in(
             h.stride_bytes = h.width_px;
             h.pixel_format = keepsight_msgs::PixelFormat::Gray8;
         }
-        match feed(
-            &frames,
-            (&poses, &commands, &status, acks.as_ref()),
-            h,
-            &pixels,
-        ) {
+        let outputs = Outputs {
+            poses: &poses,
+            commands: &commands,
+            status: &status,
+            acks: acks.as_ref(),
+        };
+        match feed(&frames, outputs, h, &pixels) {
             Ok(r) => out.push(r),
             Err(e) => failure = Some(e),
         }
@@ -248,14 +249,23 @@ fn start_capture(
     Ok(capture)
 }
 
+/// What the replay waits for after each frame: the services' outputs and, when the replay
+/// is recorded, the recorder's acks.
+struct Outputs<'a> {
+    poses: &'a Subscriber<PoseEstimate>,
+    commands: &'a Subscriber<VelocityCommand>,
+    status: &'a Subscriber<ControlStatus>,
+    acks: Option<&'a Subscriber<RecorderAck>>,
+}
+
 fn feed(
     frames: &keepsight_ipc::FramePublisher,
-    (poses, commands, status, acks): (
-        &Subscriber<PoseEstimate>,
-        &Subscriber<VelocityCommand>,
-        &Subscriber<ControlStatus>,
-        Option<&Subscriber<RecorderAck>>,
-    ),
+    Outputs {
+        poses,
+        commands,
+        status,
+        acks,
+    }: Outputs<'_>,
     header: FrameHeader,
     pixels: &[u8],
 ) -> Result<Replayed, String> {
