@@ -120,6 +120,28 @@ fn read_back(file: &RecordingFile) -> Result<ReadBack, String> {
     })
 }
 
+/// Replays `file` into `out` with `args` and checks that all `frames` came out bit-exact:
+/// exit 0, no mismatch, every difference 0.
+fn assert_bit_exact(sb: &Sandbox, file: &Path, out: &str, args: &[&str], frames: u64) {
+    let (output, json) = replay(sb, file, out, args);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(0), "{out}: {stderr}");
+    let j = json.unwrap();
+    assert_eq!(j["frames"].as_u64(), Some(frames), "{out}: {j:#}");
+    assert_eq!(j["pose_mismatches"], 0, "{out}: {j:#}");
+    assert_eq!(j["command_mismatches"], 0, "{out}: {j:#}");
+    assert_eq!(j["mode_sequence_equal"], true, "{out}: {j:#}");
+    assert_eq!(j["bit_exact"], true, "{out}: {j:#}");
+    for k in [
+        "max_position_diff_m",
+        "max_heading_diff_deg",
+        "max_v_diff_mps",
+        "max_omega_diff_radps",
+    ] {
+        assert_eq!(j[k], 0.0, "{out}: {k}: {j:#}");
+    }
+}
+
 /// The frame numbers of the recorded frame headers, in file order.
 fn frame_seqs(file: &RecordingFile) -> Vec<u64> {
     let mut seqs = Vec::new();
@@ -231,56 +253,19 @@ fn a_lockstep_recording_reads_back_and_replays_bit_exact() {
     );
 
     // Unchanged code and config (the EKF on): bit-exact.
-    let (out, json) = replay(&sb, &mcap, "same", &[]);
-    assert_eq!(
-        out.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let j = json.unwrap();
-    assert_eq!(j["frames"].as_u64(), Some(frames), "{j:#}");
-    assert_eq!(j["pose_mismatches"], 0, "{j:#}");
-    assert_eq!(j["command_mismatches"], 0, "{j:#}");
-    assert_eq!(j["mode_sequence_equal"], true);
-    for k in [
-        "max_position_diff_m",
-        "max_heading_diff_deg",
-        "max_v_diff_mps",
-        "max_omega_diff_radps",
-    ] {
-        assert_eq!(j[k], 0.0, "{k}: {j:#}");
-    }
+    assert_bit_exact(&sb, &mcap, "same", &[], frames);
 
-    // The replay recorded: every frame again, and replaying that file is bit-exact too.
+    // The replay recorded: bit-exact as well, every frame in the new file, and replaying
+    // that file is bit-exact too.
     let again = sb.out.path().join("replay.mcap");
-    let (out, _) = replay(
-        &sb,
-        &mcap,
-        "recorded",
-        &["--record", again.to_str().unwrap()],
-    );
-    assert_eq!(
-        out.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let record = ["--record", again.to_str().unwrap()];
+    assert_bit_exact(&sb, &mcap, "recorded", &record, frames);
     let replayed = RecordingFile::open(&again).unwrap();
     assert!(replayed.is_complete());
     assert_eq!(frame_seqs(&replayed), seqs);
     let (meta, _) = replayed.metadata_and_attachments().unwrap();
     assert_eq!(meta["keepsight.end"]["frames_missing"], "0");
-    let (out, json) = replay(&sb, &again, "replay-of-replay", &[]);
-    assert_eq!(
-        out.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let j = json.unwrap();
-    assert_eq!(j["frames"].as_u64(), Some(frames), "{j:#}");
-    assert_eq!(j["bit_exact"], true, "{j:#}");
+    assert_bit_exact(&sb, &again, "replay-of-replay", &[], frames);
 
     // A changed gain: differences, frame by frame.
     let (out, json) = replay(
