@@ -146,7 +146,11 @@ fn quick_bench_writes_complete_valid_outputs() {
             .iter()
             .any(|w| w.as_str().unwrap().contains("SCHED_FIFO"))
     );
-    let mut variants = vec!["30fps", "120fps"];
+    // 30fps-record: the 30fps run recorded, with the ratio of their p99.
+    let mut variants = vec!["30fps", "30fps-record", "120fps"];
+    let r = measurement(ms, "pipeline/30fps-record/capture_to_command_p99_ratio");
+    assert_scalar(r, "ratio");
+    assert!(r["value"].as_f64().unwrap() > 0.0, "{r}");
     if cpu_poll {
         variants.push("30fps-cpu-poll");
     }
@@ -188,8 +192,8 @@ fn quick_bench_writes_complete_valid_outputs() {
     }
     let targets = b["targets"].as_array().unwrap();
     // Per wake-up mode: flat in size, and the speedup at 900 KB and 2.7 MB; then end to end
-    // per 30 fps pipeline run.
-    let pipeline_targets = 1 + usize::from(cpu_poll) + usize::from(rt);
+    // per 30 fps pipeline run, and the recording overhead.
+    let pipeline_targets = 2 + usize::from(cpu_poll) + usize::from(rt);
     assert_eq!(targets.len(), 3 * wakes.len() + pipeline_targets);
     for t in targets {
         assert!(t["measured"].as_f64().is_some(), "target measured: {t}");
