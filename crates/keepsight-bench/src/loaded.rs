@@ -3,7 +3,7 @@
 //! scheduler and once tuned (SCHED_FIFO, services pinned to cores, memory locked). The
 //! capture-to-command p99 of both and their ratio (default / tuned) come from one bench run.
 
-use crate::model::Measurement;
+use crate::model::{Measurement, Params, Part};
 use crate::pipeline::{RT_PRIORITY, Variant};
 use std::sync::atomic::{AtomicBool, Ordering};
 

@@ -56,7 +56,7 @@ impl Variant {
     /// `30fps-loaded-rt`, `30fps-observed`, `30fps-record`.
     pub fn label(&self) -> String {
         format!(
-            "{}fps{}{}{}{}",
+            "{}fps{}{}{}{}{}",
             self.fps,
             if self.cpu_latency_limit_us.is_some() {
                 "-cpu-poll"

@@ -20,7 +20,7 @@ use std::collections::BTreeMap;
 use std::net::SocketAddr;
 use std::ops::ControlFlow;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::thread::JoinHandle;
 use std::time::Duration;
 
@@ -171,15 +171,15 @@ fn relay(
             return;
         }
     };
-    let queued = Arc::new(AtomicUsize::new(0));
-    let mut encoder = Encoder::new(config, queued.clone());
+    let counters = Arc::new(keepsight_mcap::take::FrameCounters::default());
+    let mut encoder = Encoder::new(config, counters.clone());
     let mut items = Vec::new();
     let _ = run_wait_loop::<()>(&[], Some(POLL), |wake| {
         if wake != Wake::Tick || stop.load(Ordering::SeqCst) {
             return ControlFlow::Break(());
         }
         let _ = frames.drain(|f| {
-            queued.fetch_add(1, Ordering::Relaxed);
+            counters.queued.fetch_add(1, Ordering::AcqRel);
             items.push(Item::Frame {
                 header: *f.header(),
                 pixels: f.pixels().to_vec(),
