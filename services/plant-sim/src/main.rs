@@ -178,8 +178,11 @@ fn realtime(
             Wake::Tick => {
                 let steps = now.saturating_sub(t0) / step_ns;
                 if steps > last_step {
-                    let (state, reading, _) = node.cycle(&mut drive, now, &last);
+                    let (mut state, reading, _) = node.cycle(&mut drive, now, &last);
                     last = reading;
+                    // Numbered by plant step, as the lockstep plant numbers by frame: a
+                    // step the timer skipped shows as a gap.
+                    state.seq = steps;
                     let wake = steps / NOTIFY_EVERY_STEPS != last_step / NOTIFY_EVERY_STEPS;
                     last_step = steps;
                     publish(states, state, wake)?;
