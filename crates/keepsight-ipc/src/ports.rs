@@ -598,10 +598,9 @@ impl Frame {
 }
 
 impl FrameSubscriber {
-    /// The newest queued frame of the run's own camera, if any (older ones are released;
-    /// frames without the run's token are dropped and counted).
-    pub fn latest(&self) -> Result<Option<Frame>, IpcError> {
-        let mut last = None;
+    /// The next queued frame of the run's own camera, if any (frames without the run's
+    /// token are dropped and counted on the way).
+    fn next_admitted(&self) -> Result<Option<Frame>, IpcError> {
         while let Some(sample) = self
             .subscriber
             .receive()
@@ -611,8 +610,18 @@ impl FrameSubscriber {
                 .admission
                 .admit(&self.topic, &sample.user_header().origin)
             {
-                last = Some(Frame { sample });
+                return Ok(Some(Frame { sample }));
             }
+        }
+        Ok(None)
+    }
+
+    /// The newest queued frame of the run's own camera, if any (older ones are released;
+    /// frames without the run's token are dropped and counted).
+    pub fn latest(&self) -> Result<Option<Frame>, IpcError> {
+        let mut last = None;
+        while let Some(frame) = self.next_admitted()? {
+            last = Some(frame);
         }
         Ok(last)
     }
@@ -621,18 +630,9 @@ impl FrameSubscriber {
     /// every frame, not only the newest); returns how many.
     pub fn drain(&self, mut f: impl FnMut(&Frame)) -> Result<usize, IpcError> {
         let mut n = 0;
-        while let Some(sample) = self
-            .subscriber
-            .receive()
-            .map_err(|e| IpcError::port(&self.topic, "receive", e))?
-        {
-            if self
-                .admission
-                .admit(&self.topic, &sample.user_header().origin)
-            {
-                f(&Frame { sample });
-                n += 1;
-            }
+        while let Some(frame) = self.next_admitted()? {
+            f(&frame);
+            n += 1;
         }
         Ok(n)
     }
