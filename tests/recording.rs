@@ -385,6 +385,24 @@ fn a_sigkilled_supervisor_leaves_every_closed_chunk_readable() {
         err.contains("killed.mcap") && err.contains("truncated"),
         "{err}"
     );
+    // The killed run's services follow their supervisor; its shared memory stays until the
+    // next run of this user removes it.
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(5);
+    let run_ids: Vec<String> = std::fs::read_dir(sb.ipc.path())
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
+    while run_ids
+        .iter()
+        .any(|id| !keepsight_e2e::processes_mentioning(id).is_empty())
+        && std::time::Instant::now() < deadline
+    {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    sb.run("next", PAPER, &["--set", SHORT_START])
+        .assert_exit(0);
+    assert!(sb.leftovers().is_empty(), "{:?}", sb.leftovers());
 }
 
 #[test]

@@ -68,6 +68,11 @@ pub fn replay(
     let run_id = RunNamespace::fresh_run_id(std::process::id());
     let ns = RunNamespace::new(&run_id).map_err(|e| e.to_string())?;
     ns.create().map_err(|e| e.to_string())?;
+    // Like a run: what dead earlier runs of this user left behind goes first.
+    let stale = ns.remove_stale_runs();
+    if !stale.is_empty() {
+        tracing::info!(runs = ?stale, "removed shared memory of dead earlier runs");
+    }
     let result = replay_in(&ns, file, (config_path, overrides), log_dir, record, wanted);
     ns.cleanup_dead_nodes();
     if let Err(e) = ns.remove_all() {
