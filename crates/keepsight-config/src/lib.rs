@@ -8,6 +8,7 @@ mod controller;
 mod duration;
 mod estimator;
 mod landmark;
+mod link;
 mod load;
 mod motor;
 mod plant;
@@ -24,6 +25,7 @@ pub use controller::{ControlLaw, ControllerConfig, EstimatorKind};
 pub use duration::{duration_from_ms, duration_from_s};
 pub use estimator::{EstimatorConfig, PoseFilter, PoseMethod};
 pub use landmark::LandmarkConfig;
+pub use link::{LINKABLE_TOPICS, LinkConfig, LinkMode, check_endpoint, read_secret_file};
 pub use load::{ConfigError, apply_override, load, load_then, parse, parse_then};
 pub use motor::{BAUD_RATES, MotorConfig, MotorEmulatorConfig, MotorProtocol, WheelSide};
 pub use plant::{Integrator, PlantConfig, PlantKind};
@@ -67,6 +69,8 @@ pub struct Config {
     pub motor: MotorConfig,
     /// What `keepsight run --record` stores of the frames.
     pub record: RecordConfig,
+    /// The link to other hosts (split pipeline, ground station).
+    pub link: LinkConfig,
 }
 
 impl Config {
@@ -115,12 +119,48 @@ impl Config {
             self.camera.fps,
         );
         self.record.validate(&mut v);
+        self.link.validate(&mut v);
         v.finish()?;
         self.validate_cross_section()
     }
 
+    /// A pipeline split across hosts: linked, in realtime, with a shared run token.
+    fn validate_split(&self, v: &mut Validator) {
+        if !self.supervisor.split() {
+            return;
+        }
+        v.check(self.link.enabled, "supervisor.services", || {
+            "runs part of the pipeline, but [link] is not enabled: the other host's half could \
+             not join it (set link.enabled = true and link.listen or link.connect)"
+                .into()
+        });
+        v.check(
+            self.scenario.timing == Timing::Realtime,
+            "scenario.timing",
+            || {
+                "a pipeline split across hosts (supervisor.services) runs in realtime; lockstep \
+                 needs every service on one host"
+                    .into()
+            },
+        );
+        for topic in ["vision/pose", "plant/state"] {
+            v.check(self.link.carries(topic), "link.topics", || {
+                format!(
+                    "a split pipeline needs `{topic}` to cross the link (poses to the controller's \
+                     host, the robot's state to the camera's)"
+                )
+            });
+        }
+        v.check(self.link.token_file.is_some(), "link.token_file", || {
+            "a split pipeline (supervisor.services) needs the run token both hosts share: set \
+             link.token_file to a file of 32 hexadecimal digits (e.g. `openssl rand -hex 16`)"
+                .into()
+        });
+    }
+
     fn validate_cross_section(&self) -> Result<(), (String, String)> {
         let mut v = Validator::default();
+        self.validate_split(&mut v);
         let intrinsics = self.camera.intrinsics();
         let half_h = intrinsics.half_hfov_rad().to_degrees();
         let half_v = ((self.camera.height_px as f64 / 2.0) / intrinsics.fy_px)

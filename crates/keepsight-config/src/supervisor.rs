@@ -68,6 +68,9 @@ pub struct RestartTable {
     /// state, so a crashed motor driver ends the run with the robot stopped rather than
     /// being restarted under a moving controller.
     pub plant: RestartConfig,
+    /// The link service (`[link]`): restarted, so a crashed link comes back and the loop
+    /// resumes.
+    pub link: RestartConfig,
 }
 
 impl Default for RestartTable {
@@ -80,6 +83,7 @@ impl Default for RestartTable {
                 policy: RestartPolicy::Never,
                 ..RestartConfig::default()
             },
+            link: RestartConfig::default(),
         }
     }
 }
@@ -114,6 +118,10 @@ pub struct SupervisorConfig {
     pub cpu_affinity: BTreeMap<String, Vec<usize>>,
     /// Per-service restart settings.
     pub restart: RestartTable,
+    /// The services this host's supervisor runs (names as in `cpu_affinity`), for a
+    /// pipeline split across two hosts whose supervisors are joined by `[link]`; unset: all.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub services: Option<Vec<String>>,
 }
 
 impl Default for SupervisorConfig {
@@ -127,12 +135,50 @@ impl Default for SupervisorConfig {
             lock_memory: false,
             cpu_affinity: BTreeMap::new(),
             restart: RestartTable::default(),
+            services: None,
         }
     }
 }
 
 impl SupervisorConfig {
+    /// Whether this host's supervisor runs `service` (a name of [`AFFINITY_SERVICES`]).
+    pub fn runs(&self, service: &str) -> bool {
+        self.services
+            .as_ref()
+            .is_none_or(|list| list.iter().any(|s| s == service))
+    }
+
+    /// Whether this host runs only part of the pipeline (`services` leaves some out).
+    pub fn split(&self) -> bool {
+        !AFFINITY_SERVICES.iter().all(|s| self.runs(s))
+    }
+
     pub(crate) fn validate(&self, v: &mut Validator) {
+        if let Some(list) = &self.services {
+            v.check(!list.is_empty(), "supervisor.services", || {
+                format!(
+                    "lists no service; name some of {} or remove the key",
+                    AFFINITY_SERVICES.join(", ")
+                )
+            });
+            for (i, name) in list.iter().enumerate() {
+                v.check(AFFINITY_SERVICES.contains(&name.as_str()), "supervisor.services", || {
+                    format!("unknown service `{name}`; use some of {}", AFFINITY_SERVICES.join(", "))
+                });
+                v.check(!list[..i].contains(name), "supervisor.services", || {
+                    format!("`{name}` is listed twice")
+                });
+            }
+            v.check(
+                self.runs("camera") == self.runs("pose-estimator"),
+                "supervisor.services",
+                || {
+                    "camera and pose-estimator must run on the same host: camera frames do not \
+                     cross a link"
+                        .into()
+                },
+            );
+        }
         v.positive_at_most(
             "supervisor.ready_timeout_ms",
             self.ready_timeout_ms,
@@ -182,6 +228,7 @@ impl SupervisorConfig {
             ("pose-estimator", &self.restart.pose_estimator),
             ("controller", &self.restart.controller),
             ("plant", &self.restart.plant),
+            ("link", &self.restart.link),
         ] {
             v.count_in(
                 &format!("supervisor.restart.{name}.max_restarts"),

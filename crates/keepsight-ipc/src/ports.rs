@@ -97,6 +97,22 @@ impl Participant {
         Ok(EventPorts { svc })
     }
 
+    /// A listener on `topic`'s event service, woken whenever any publisher of the topic
+    /// sends: for a process that moves the topic's samples elsewhere without subscribing
+    /// them itself (the link service). `qos` must be the topic's own.
+    pub fn topic_listener(&self, topic: &str, qos: &TopicQos) -> Result<TopicListener, IpcError> {
+        Ok(TopicListener {
+            topic: topic.to_owned(),
+            listener: self.event(topic, qos)?.listener(topic)?,
+        })
+    }
+
+    /// A notifier on `topic`'s event service (sends [`DATA_EVENT`]), for waking the
+    /// topic's [`TopicListener`]s without a sample.
+    pub fn topic_notifier(&self, topic: &str, qos: &TopicQos) -> Result<Notifier<Ipc>, IpcError> {
+        self.event(topic, qos)?.notifier(topic)
+    }
+
     /// A publisher of `T` on `topic`, with its notifier.
     pub fn publisher<T: Debug + ZeroCopySend + Copy + 'static>(
         &self,
@@ -672,4 +688,43 @@ impl Wakeable for FrameSubscriber {
     fn topic_name(&self) -> &str {
         &self.topic
     }
+}
+
+/// A listener on a topic's event service alone (see [`Participant::topic_listener`]); an
+/// input of [`crate::run_wait_loop`].
+pub struct TopicListener {
+    topic: String,
+    listener: Listener<Ipc>,
+}
+
+impl Wakeable for TopicListener {
+    fn listener(&self) -> &Listener<Ipc> {
+        &self.listener
+    }
+    fn topic_name(&self) -> &str {
+        &self.topic
+    }
+}
+
+/// `ns`'s iceoryx2 configuration with its service defaults set to `qos` and keepsight's
+/// event settings: a service another process creates with the defaults (iceoryx2's link,
+/// mirroring a topic of another host) then opens for keepsight's own ports of that topic.
+pub fn mirror_config(ns: &RunNamespace, qos: &TopicQos) -> Config {
+    let mut config = ns.config().clone();
+    let ps = &mut config.defaults.publish_subscribe;
+    ps.max_publishers = qos.max_publishers;
+    ps.max_subscribers = qos.max_subscribers;
+    ps.max_nodes = qos.max_nodes;
+    ps.subscriber_max_buffer_size = qos.subscriber_buffer;
+    ps.subscriber_max_borrowed_samples = qos.subscriber_borrowed;
+    ps.publisher_history_size = qos.history;
+    ps.publisher_max_loaned_samples = qos.publisher_loans.max(ps.publisher_max_loaned_samples);
+    ps.enable_safe_overflow = true;
+    let ev = &mut config.defaults.event;
+    ev.max_notifiers = qos.max_publishers + 2;
+    ev.max_listeners = qos.max_subscribers + 2;
+    ev.max_nodes = qos.max_nodes;
+    ev.event_id_max_value = MAX_EVENT_ID;
+    ev.notifier_dead_event = Some(PUBLISHER_DEAD_EVENT.as_value());
+    config
 }

@@ -4,6 +4,7 @@
 use crate::discover::{self, RunEntry};
 use crate::error::LiveError;
 use crate::observer::Observer;
+use crate::remote::{Mirror, Remote};
 use crate::stream::{self, StreamEnd};
 use crate::tap::{self, TopicTap};
 use crate::{ls, top};
@@ -31,6 +32,9 @@ pub struct RunSelect {
     /// The run id (see `keepsight ls`); may be left out when exactly one run is live.
     #[arg(long = "run", value_name = "ID")]
     pub run: Option<String>,
+    /// A run of another host.
+    #[command(flatten)]
+    pub remote: Remote,
 }
 
 /// Arguments of `ls`.
@@ -39,6 +43,9 @@ pub struct LsArgs {
     /// Print `{"runs": [...]}` instead of a table.
     #[arg(long)]
     pub json: bool,
+    /// The runs of another host.
+    #[command(flatten)]
+    pub remote: Remote,
 }
 
 /// Arguments of `echo`.
@@ -107,10 +114,20 @@ fn print(text: &str) {
     let _ = out.write_all(text.as_bytes()).and_then(|_| out.flush());
 }
 
-fn attach(run: &RunSelect, role: &str) -> Result<(RunEntry, Observer), LiveError> {
-    let entry = discover::resolve(&keepsight_ipc::ipc_base(), run.run.as_deref())?;
+/// A live run to observe: this host's, or (with `--connect`) a remote one's mirror, which
+/// lives as long as the returned [`Mirror`].
+fn attach(run: &RunSelect, role: &str) -> Result<(RunEntry, Observer, Option<Mirror>), LiveError> {
+    let mirror = match run.remote.connect {
+        Some(_) => Some(Mirror::start(&run.remote, run.run.as_deref())?),
+        None => None,
+    };
+    let (base, id) = match &mirror {
+        Some(m) => (m.base().to_owned(), Some(m.run_id())),
+        None => (keepsight_ipc::ipc_base(), run.run.as_deref()),
+    };
+    let entry = discover::resolve(&base, id)?;
     let observer = Observer::attach(&entry, &format!("observe-{role}-{}", std::process::id()))?;
-    Ok((entry, observer))
+    Ok((entry, observer, mirror))
 }
 
 fn stream_exit(end: StreamEnd, run_id: &str) -> u8 {
@@ -131,7 +148,14 @@ pub fn dispatch(cmd: &LiveCommand) -> Result<u8, LiveError> {
     keepsight_ipc::signals::install();
     match cmd {
         LiveCommand::Ls(a) => {
-            let runs = discover::list_runs(&keepsight_ipc::ipc_base())?;
+            let mirror = match a.remote.connect {
+                Some(_) => Some(Mirror::start(&a.remote, None)?),
+                None => None,
+            };
+            let base = mirror
+                .as_ref()
+                .map_or_else(keepsight_ipc::ipc_base, |m| m.base().to_owned());
+            let runs = discover::list_runs(&base)?;
             if a.json {
                 print(&format!("{}\n", ls::to_json(&runs)));
             } else {
@@ -141,7 +165,7 @@ pub fn dispatch(cmd: &LiveCommand) -> Result<u8, LiveError> {
         }
         LiveCommand::Echo(a) => {
             let topic = tap::topic_by_name(&a.topic)?;
-            let (entry, observer) = attach(&a.run, "echo")?;
+            let (entry, observer, _mirror) = attach(&a.run, "echo")?;
             let tap = TopicTap::open(&observer, topic)?;
             let end = stream::echo(&observer, &tap, a.count, a.json)?;
             Ok(stream_exit(end, &entry.info.run_id))
@@ -154,13 +178,13 @@ pub fn dispatch(cmd: &LiveCommand) -> Result<u8, LiveError> {
                     a.window
                 )));
             }
-            let (entry, observer) = attach(&a.run, "hz")?;
+            let (entry, observer, _mirror) = attach(&a.run, "hz")?;
             let tap = TopicTap::open(&observer, topic)?;
             let end = stream::hz(&observer, &tap, a.window, a.count, a.json)?;
             Ok(stream_exit(end, &entry.info.run_id))
         }
         LiveCommand::Top(a) => {
-            let (_, observer) = attach(&a.run, "top")?;
+            let (_, observer, _mirror) = attach(&a.run, "top")?;
             if a.once {
                 let s = top::once(&observer, Duration::from_secs(2))?;
                 if a.json {
@@ -175,6 +199,10 @@ pub fn dispatch(cmd: &LiveCommand) -> Result<u8, LiveError> {
             } else {
                 top::interactive(&observer)
             }
+        }
+        LiveCommand::Stop(a) if a.run.remote.connect.is_some() => {
+            crate::remote::stop(&a.run.remote, a.run.run.as_deref())?;
+            Ok(0)
         }
         LiveCommand::Stop(a) => {
             let entry = discover::resolve(&keepsight_ipc::ipc_base(), a.run.run.as_deref())?;

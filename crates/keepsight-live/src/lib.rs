@@ -20,6 +20,7 @@ pub mod hooks;
 pub mod ls;
 mod observer;
 pub mod procstat;
+pub mod remote;
 pub mod rate;
 pub mod runinfo;
 pub mod stop;

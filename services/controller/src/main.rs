@@ -42,6 +42,9 @@ fn publish(
 fn run(ctx: &ServiceContext) -> Result<(), Failure> {
     let cfg = &ctx.config;
     let realtime = cfg.scenario.timing == Timing::Realtime;
+    // A pose's capture time is on its host's clock: when the estimator runs on another host
+    // (a split pipeline), only the arrival deadline below can tell a stale camera.
+    let same_clock = cfg.supervisor.runs("pose-estimator");
     let pose_timeout = keepsight_config::duration_from_ms(cfg.controller.pose_timeout_ms);
     let mut node = ControllerNode::new(cfg);
     let commands: Publisher<VelocityCommand> =
@@ -64,7 +67,8 @@ fn run(ctx: &ServiceContext) -> Result<(), Failure> {
                 poses.drain(|p| {
                     if result.is_ok() {
                         let age = monotonic_ns().saturating_sub(p.capture_time_ns);
-                        let stale = realtime && Duration::from_nanos(age) > pose_timeout;
+                        let stale =
+                            realtime && same_clock && Duration::from_nanos(age) > pose_timeout;
                         let step = node.step(p, stale);
                         result = publish(&commands, &status, step);
                     }

@@ -128,10 +128,22 @@ fn locate_programs(
 
 /// The run's secret: only processes started with it may publish into the run. A caller that
 /// observes the run itself (the latency benchmark) may hand one in the environment.
-fn run_credentials() -> Result<keepsight_ipc::Credentials, RunError> {
-    let given = keepsight_ipc::Credentials::from_env()
+fn run_credentials(
+    config: &Config,
+    config_path: &Path,
+) -> Result<keepsight_ipc::Credentials, RunError> {
+    let mut given = keepsight_ipc::Credentials::from_env()
         .map_err(RunError::ipc("reading the run credentials"))?
         .token;
+    // A split pipeline's halves share the token of `link.token_file`.
+    if let Some(file) = &config.link.token_file {
+        let bad = |reason: String| {
+            ConfigError::new(config_path.display().to_string(), "link.token_file", reason)
+        };
+        let text = keepsight_config::read_secret_file(file).map_err(bad)?;
+        given = keepsight_ipc::RunToken::from_hex(text.trim())
+            .map_err(|e| bad(format!("{}: {e}", file.display())))?;
+    }
     let token = match given {
         given if !given.is_none() => given,
         _ => keepsight_ipc::RunToken::generate().map_err(RunError::Token)?,
@@ -218,7 +230,7 @@ fn supervise(
     programs: Vec<(ServiceKind, PathBuf)>,
     wall_start: Instant,
 ) -> Result<Summary, RunError> {
-    let credentials = run_credentials()?;
+    let credentials = run_credentials(config, &request.config_path)?;
     let me = Participant::join_with(ns, "supervisor", credentials)
         .map_err(RunError::ipc("joining the run namespace"))?;
     let recording = recording::start(request, config, ns, credentials)?;

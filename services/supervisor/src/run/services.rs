@@ -6,6 +6,8 @@ use keepsight_config::{Config, RestartConfig};
 /// A service of the pipeline.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum ServiceKind {
+    /// `keepsight-link`: the run's link to other hosts (`link.enabled`).
+    Link,
     /// `keepsight-controller`.
     Controller,
     /// `keepsight-pose-estimator`.
@@ -23,7 +25,9 @@ impl ServiceKind {
     /// Start order: consumers first, the plant (which starts the clock) last, so no message
     /// of the run is lost and lockstep runs are deterministic.
     /// The emulator starts before the driver, which opens its port.
-    pub const ALL: [ServiceKind; 5] = [
+    /// The link starts first, so the other host's samples cross from the start.
+    pub const ALL: [ServiceKind; 6] = [
+        ServiceKind::Link,
         ServiceKind::Controller,
         ServiceKind::PoseEstimator,
         ServiceKind::Camera,
@@ -31,17 +35,24 @@ impl ServiceKind {
         ServiceKind::Plant,
     ];
 
-    /// The services a run of `config` starts, in start order.
+    /// The services a run of `config` starts on this host, in start order: those of
+    /// `supervisor.services` (all when unset; the emulator goes with the plant), and the link
+    /// when it is enabled.
     pub fn of_run(config: &Config) -> Vec<ServiceKind> {
         Self::ALL
             .into_iter()
-            .filter(|&s| s != ServiceKind::MotorEmulator || config.emulated())
+            .filter(|&s| match s {
+                ServiceKind::Link => config.link.enabled,
+                ServiceKind::MotorEmulator => config.emulated() && config.supervisor.runs("plant"),
+                other => config.supervisor.runs(other.name()),
+            })
             .collect()
     }
 
     /// Name used on the command line (`--fault`), in logs and as the iceoryx2 node name.
     pub const fn name(self) -> &'static str {
         match self {
+            ServiceKind::Link => "link",
             ServiceKind::Controller => "controller",
             ServiceKind::PoseEstimator => "pose-estimator",
             ServiceKind::Camera => "camera",
@@ -61,6 +72,7 @@ impl ServiceKind {
     /// The executable to start.
     pub fn binary(self, config: &Config) -> String {
         match self {
+            ServiceKind::Link => "keepsight-link".into(),
             ServiceKind::Controller => "keepsight-controller".into(),
             ServiceKind::PoseEstimator => "keepsight-pose-estimator".into(),
             ServiceKind::Camera => "keepsight-camera".into(),
@@ -73,6 +85,7 @@ impl ServiceKind {
     pub fn restart(self, config: &Config) -> &RestartConfig {
         let r = &config.supervisor.restart;
         match self {
+            ServiceKind::Link => &r.link,
             ServiceKind::Controller => &r.controller,
             ServiceKind::PoseEstimator => &r.pose_estimator,
             ServiceKind::Camera => &r.camera,
