@@ -47,8 +47,11 @@ impl NetPair {
         if unsafe { libc::geteuid() } != 0 {
             return Err("not root: network namespaces need CAP_NET_ADMIN".into());
         }
-        let tag = std::process::id() % 10_000;
-        let subnet = 1 + std::process::id() % 250;
+        // Unique per pair: tests of this file run in parallel in one process.
+        static PAIRS: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
+        let n = PAIRS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let tag = (std::process::id() % 1_000) * 10 + n % 10;
+        let subnet = 1 + (std::process::id() * 7 + n) % 250;
         let names = [format!("ksa{tag}"), format!("ksb{tag}")];
         let veth = [format!("vka{tag}"), format!("vkb{tag}")];
         let addrs = [format!("10.77.{subnet}.1"), format!("10.77.{subnet}.2")];
@@ -245,13 +248,29 @@ fn a_ground_station_watches_a_remote_run_and_stops_it_only_with_the_credential()
 
     // Without a credential: everything is readable, and a remote stop is refused.
     let run = spawn_robot("open", None);
-    let ls = ks(&ground, &["ls", "--json", "--connect", &endpoint]);
-    assert!(ls.status.success(), "{}", String::from_utf8_lossy(&ls.stderr));
-    let ls: Value = serde_json::from_slice(&ls.stdout).unwrap();
+    // The run publishes its info before its services are up: ask until they are.
+    let deadline = Instant::now() + Duration::from_secs(30);
+    let ls = loop {
+        let out = ks(&ground, &["ls", "--json", "--connect", &endpoint]);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let ls: Value = serde_json::from_slice(&out.stdout).unwrap();
+        let running = ls["runs"][0]["services"]
+            .as_array()
+            .is_some_and(|s| s.iter().filter(|s| s["state"] == "running").count() == 5);
+        if running || Instant::now() > deadline {
+            break ls;
+        }
+        std::thread::sleep(Duration::from_millis(300));
+    };
     let r = &ls["runs"][0];
     assert_eq!(r["live"], true, "{ls}");
     assert_eq!(r["timing"], "realtime", "{ls}");
-    assert!(r["services"].as_array().unwrap().iter().any(|s| s["name"] == "controller"), "{ls}");
+    assert!(r["remote"]["run_id"].as_str().unwrap().starts_with("run-"), "{ls}");
+    assert_eq!(r["remote"]["endpoint"], endpoint.as_str(), "{ls}");
+    for s in r["services"].as_array().unwrap() {
+        assert!(s["pid"].is_null(), "another host's process ids are not shown: {s}");
+    }
+    assert!(r["services"].as_array().unwrap().iter().any(|s| s["name"] == "link"), "{ls}");
     let echo = ks(&ground, &["echo", "vision/pose", "--count", "5", "--json", "--connect", &endpoint]);
     assert!(echo.status.success(), "{}", String::from_utf8_lossy(&echo.stderr));
     let poses: Vec<Value> = String::from_utf8_lossy(&echo.stdout).lines().map(|l| serde_json::from_str(l).unwrap()).collect();

@@ -31,4 +31,4 @@ pub mod top;
 pub use error::LiveError;
 pub use hooks::RunHooks;
 pub use observer::Observer;
-pub use runinfo::{RunInfo, RunInfoWriter, ServiceInfo};
+pub use runinfo::{RemoteRun, RunInfo, RunInfoWriter, ServiceInfo};

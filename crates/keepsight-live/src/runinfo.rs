@@ -54,8 +54,21 @@ pub struct RunInfo {
     pub plant_rate_hz: f64,
     /// The `--live` Foxglove WebSocket address, if one is served.
     pub live_addr: Option<String>,
+    /// For a ground station's mirror of a run of another host: that run's id and the
+    /// endpoint of its link (the mirror has an id of its own on this host).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub remote: Option<RemoteRun>,
     /// The services, in start order.
     pub services: Vec<ServiceInfo>,
+}
+
+/// Where a mirrored run really runs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RemoteRun {
+    /// The run's id on its own host.
+    pub run_id: String,
+    /// The Zenoh endpoint of its link.
+    pub endpoint: String,
 }
 
 impl RunInfo {
@@ -79,6 +92,7 @@ impl RunInfo {
             camera_fps: config.camera.fps,
             plant_rate_hz: 1000.0 / config.plant.step_ms,
             live_addr: None,
+            remote: None,
             services: Vec::new(),
         }
     }

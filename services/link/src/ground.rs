@@ -10,7 +10,7 @@ use crate::pump::Pump;
 use crate::session_config::{Credential, SessionPlan};
 use keepsight_config::{LINKABLE_TOPICS, LinkMode};
 use keepsight_ipc::{Credentials, Participant, RunNamespace};
-use keepsight_live::{RunInfo, RunInfoWriter};
+use keepsight_live::{RemoteRun, RunInfo, RunInfoWriter};
 use keepsight_runtime::Failure;
 use std::io::Write;
 use std::ops::ControlFlow;
@@ -73,8 +73,14 @@ fn pick_run(
     Ok((chosen.0, info))
 }
 
-/// The remote run's info as this host shows it: no process ids (they are another host's).
-fn mirrored(mut info: RunInfo) -> RunInfo {
+/// The remote run's info as this host shows it: under the mirror's own id (two namespaces
+/// of one id on one machine would share their shared-memory names), with where it really
+/// runs, and no process ids (they are another host's).
+fn mirrored(mut info: RunInfo, local_id: &str, endpoint: &str) -> RunInfo {
+    info.remote = Some(RemoteRun {
+        run_id: std::mem::replace(&mut info.run_id, local_id.to_owned()),
+        endpoint: endpoint.to_owned(),
+    });
     info.supervisor_pid = std::process::id();
     for s in &mut info.services {
         s.pid = None;
@@ -106,24 +112,30 @@ pub fn run(args: &GroundArgs) -> Result<(), Failure> {
         return stop(&session, &run_id, patience);
     }
     let base = args.base.as_ref().expect("clap requires --base without --stop");
-    let ns = RunNamespace::with_base(&run_id, base).map_err(Failure::bad_input)?;
+    let local_id = RunNamespace::fresh_run_id(std::process::id()).replacen("run-", "gs-", 1);
+    let ns = RunNamespace::with_base(&local_id, base).map_err(Failure::bad_input)?;
     ns.create().map_err(Failure::failed)?;
-    let result = mirror(&session, &ns, info);
+    let result = mirror(&session, &ns, (&run_id, &args.connect.join(",")), info);
     ns.cleanup_dead_nodes();
     let _ = ns.remove_all();
     let _ = std::fs::remove_dir(base);
     result
 }
 
-fn mirror(session: &zenoh::Session, ns: &RunNamespace, info: RunInfo) -> Result<(), Failure> {
-    let run_id = ns.run_id().to_owned();
-    let mut writer = RunInfoWriter::start(ns.root(), mirrored(info))
+fn mirror(
+    session: &zenoh::Session,
+    ns: &RunNamespace,
+    (run_id, endpoint): (&str, &str),
+    info: RunInfo,
+) -> Result<(), Failure> {
+    let local_id = ns.run_id().to_owned();
+    let mut writer = RunInfoWriter::start(ns.root(), mirrored(info, &local_id, endpoint))
         .map_err(|e| Failure::failed(format!("writing the mirrored run-info: {e}")))?;
     let me = Participant::join_with(ns, "link", Credentials::default())?;
     let topics: Vec<String> = LINKABLE_TOPICS.iter().map(|t| (*t).to_owned()).collect();
     let mut pump = Pump::new(&me, ns, session, &topics).map_err(Failure::failed)?;
     // The parent (`keepsight echo --connect ...`) waits for this line.
-    println!("ready {run_id}");
+    println!("ready {local_id}");
     let _ = std::io::stdout().flush();
     let mut last_answer = Instant::now();
     let mut last_ask = Instant::now();
@@ -135,7 +147,7 @@ fn mirror(session: &zenoh::Session, ns: &RunNamespace, info: RunInfo) -> Result<
                 Some((_, bytes)) => {
                     last_answer = Instant::now();
                     if let Ok(info) = serde_json::from_slice::<RunInfo>(&bytes) {
-                        writer.update(mirrored(info).services);
+                        writer.update(mirrored(info, &local_id, endpoint).services);
                     }
                 }
                 None if last_answer.elapsed() >= SILENT_RUN_ENDED => {
