@@ -57,28 +57,58 @@ impl NetPair {
         let addrs = [format!("10.77.{subnet}.1"), format!("10.77.{subnet}.2")];
         let pair = NetPair { names, addrs };
         let ip = |args: &[&str]| -> Result<(), String> {
-            let out = Command::new("ip").args(args).output().map_err(|e| format!("ip: {e}"))?;
-            out.status
-                .success()
-                .then_some(())
-                .ok_or_else(|| format!("ip {}: {}", args.join(" "), String::from_utf8_lossy(&out.stderr)))
+            let out = Command::new("ip")
+                .args(args)
+                .output()
+                .map_err(|e| format!("ip: {e}"))?;
+            out.status.success().then_some(()).ok_or_else(|| {
+                format!(
+                    "ip {}: {}",
+                    args.join(" "),
+                    String::from_utf8_lossy(&out.stderr)
+                )
+            })
         };
         for n in &pair.names {
             ip(&["netns", "add", n])?;
         }
-        ip(&["link", "add", &veth[0], "type", "veth", "peer", "name", &veth[1]])?;
+        ip(&[
+            "link", "add", &veth[0], "type", "veth", "peer", "name", &veth[1],
+        ])?;
         for i in 0..2 {
             ip(&["link", "set", &veth[i], "netns", &pair.names[i]])?;
-            ip(&["-n", &pair.names[i], "addr", "add", &format!("{}/24", pair.addrs[i]), "dev", &veth[i]])?;
+            ip(&[
+                "-n",
+                &pair.names[i],
+                "addr",
+                "add",
+                &format!("{}/24", pair.addrs[i]),
+                "dev",
+                &veth[i],
+            ])?;
             ip(&["-n", &pair.names[i], "link", "set", &veth[i], "up"])?;
             ip(&["-n", &pair.names[i], "link", "set", "lo", "up"])?;
         }
         // Measurements may shape the virtual network: e.g. KEEPSIGHT_LINK_NETEM="delay 5ms
         // loss 1%" (tc netem on the camera host's side of the pair).
         if let Ok(netem) = std::env::var("KEEPSIGHT_LINK_NETEM") {
-            let mut args = vec!["netns", "exec", &pair.names[0], "tc", "qdisc", "add", "dev", &veth[0], "root", "netem"];
+            let mut args = vec![
+                "netns",
+                "exec",
+                &pair.names[0],
+                "tc",
+                "qdisc",
+                "add",
+                "dev",
+                &veth[0],
+                "root",
+                "netem",
+            ];
             args.extend(netem.split_whitespace());
-            let ok = Command::new("ip").args(&args).status().map_err(|e| format!("tc: {e}"))?;
+            let ok = Command::new("ip")
+                .args(&args)
+                .status()
+                .map_err(|e| format!("tc: {e}"))?;
             if !ok.success() {
                 return Err(format!("tc netem {netem} failed"));
             }
@@ -105,14 +135,24 @@ struct Hosts {
 impl Hosts {
     fn new() -> Hosts {
         let net = NetPair::new()
-            .inspect_err(|why| eprintln!("two network namespaces not available ({why}); the halves meet on loopback"))
+            .inspect_err(|why| {
+                eprintln!(
+                    "two network namespaces not available ({why}); the halves meet on loopback"
+                )
+            })
             .ok();
-        Hosts { net, port: free_port() }
+        Hosts {
+            net,
+            port: free_port(),
+        }
     }
 
     /// The camera host's listening endpoint, as the other host reaches it.
     fn endpoint(&self) -> String {
-        let host = self.net.as_ref().map_or("127.0.0.1", |n| n.addrs[0].as_str());
+        let host = self
+            .net
+            .as_ref()
+            .map_or("127.0.0.1", |n| n.addrs[0].as_str());
         format!("tcp/{host}:{}", self.port)
     }
 
@@ -122,7 +162,10 @@ impl Hosts {
             None => cmd,
             Some(n) => {
                 let mut wrapped = Command::new("ip");
-                wrapped.args(["netns", "exec", &n.names[i]]).arg(cmd.get_program()).args(cmd.get_args());
+                wrapped
+                    .args(["netns", "exec", &n.names[i]])
+                    .arg(cmd.get_program())
+                    .args(cmd.get_args());
                 for (k, v) in cmd.get_envs() {
                     match v {
                         Some(v) => wrapped.env(k, v),
@@ -139,19 +182,47 @@ impl Hosts {
 }
 
 /// `keepsight run configs/paper.toml` for one half, started in the background.
-fn spawn_half(sb: &Sandbox, hosts: &Hosts, i: usize, name: &str, token: &Path, extra: &[String]) -> Child {
+fn spawn_half(
+    sb: &Sandbox,
+    hosts: &Hosts,
+    i: usize,
+    name: &str,
+    token: &Path,
+    extra: &[String],
+) -> Child {
     let mut cmd = sb.keepsight();
     cmd.args(["run", "configs/paper.toml", "--out"])
         .arg(sb.out.path().join(name))
-        .args(["--set", "scenario.timing=\"realtime\"", "--set", "supervisor.progress=false"])
+        .args([
+            "--set",
+            "scenario.timing=\"realtime\"",
+            "--set",
+            "supervisor.progress=false",
+        ])
         .args(["--set", "link.enabled=true"])
         .arg("--set")
         .arg(format!("link.token_file=\"{}\"", token.display()));
     let endpoint = hosts.endpoint();
-    let listen = format!("tcp/{}:{}", hosts.net.as_ref().map_or("127.0.0.1", |n| n.addrs[0].as_str()), hosts.port);
+    let listen = format!(
+        "tcp/{}:{}",
+        hosts
+            .net
+            .as_ref()
+            .map_or("127.0.0.1", |n| n.addrs[0].as_str()),
+        hosts.port
+    );
     match i {
-        0 => cmd.args(["--set", "supervisor.services=[\"camera\",\"pose-estimator\"]"]).arg("--set").arg(format!("link.listen=[\"{listen}\"]")),
-        _ => cmd.args(["--set", "supervisor.services=[\"controller\",\"plant\"]"]).arg("--set").arg(format!("link.connect=[\"{endpoint}\"]")),
+        0 => cmd
+            .args([
+                "--set",
+                "supervisor.services=[\"camera\",\"pose-estimator\"]",
+            ])
+            .arg("--set")
+            .arg(format!("link.listen=[\"{listen}\"]")),
+        _ => cmd
+            .args(["--set", "supervisor.services=[\"controller\",\"plant\"]"])
+            .arg("--set")
+            .arg(format!("link.connect=[\"{endpoint}\"]")),
     };
     cmd.args(extra).stdout(Stdio::null()).stderr(Stdio::piped());
     hosts.on(i, cmd).spawn().unwrap()
@@ -171,9 +242,14 @@ fn finish(mut child: Child, timeout: Duration) -> Output {
 }
 
 fn summary(sb: &Sandbox, name: &str, out: &Output) -> Value {
-    let text = std::fs::read_to_string(sb.out.path().join(name).join("summary.json")).unwrap_or_else(|e| {
-        panic!("{name}: no summary ({e}); exit {:?}; stderr: {}", out.status.code(), String::from_utf8_lossy(&out.stderr))
-    });
+    let text = std::fs::read_to_string(sb.out.path().join(name).join("summary.json"))
+        .unwrap_or_else(|e| {
+            panic!(
+                "{name}: no summary ({e}); exit {:?}; stderr: {}",
+                out.status.code(),
+                String::from_utf8_lossy(&out.stderr)
+            )
+        });
     serde_json::from_str(&text).unwrap()
 }
 
@@ -185,19 +261,37 @@ fn split_run(extra_control: &[String]) -> (Value, Value, Sandbox, Sandbox, Strin
     let control = spawn_half(&b, &hosts, 1, "control-host", &token, extra_control);
     let control = finish(control, Duration::from_secs(150));
     let camera = finish(camera, Duration::from_secs(20));
-    let (sa, sb) = (summary(&a, "camera-host", &camera), summary(&b, "control-host", &control));
-    assert!(a.leftovers().is_empty() && b.leftovers().is_empty(), "{:?} {:?}", a.leftovers(), b.leftovers());
-    let where_ = if hosts.net.is_some() { "two network namespaces over veth" } else { "loopback" };
+    let (sa, sb) = (
+        summary(&a, "camera-host", &camera),
+        summary(&b, "control-host", &control),
+    );
+    assert!(
+        a.leftovers().is_empty() && b.leftovers().is_empty(),
+        "{:?} {:?}",
+        a.leftovers(),
+        b.leftovers()
+    );
+    let where_ = if hosts.net.is_some() {
+        "two network namespaces over veth"
+    } else {
+        "loopback"
+    };
     (sa, sb, a, b, where_.into())
 }
 
 #[test]
 fn a_split_pipeline_converges_across_two_hosts() {
     let (camera, control, _a, _b, where_) = split_run(&[]);
-    eprintln!("split run over {where_}: control host {control:#}\ncamera host latency {:#}", camera["latency"]);
+    eprintln!(
+        "split run over {where_}: control host {control:#}\ncamera host latency {:#}",
+        camera["latency"]
+    );
     assert_eq!(control["stop_reason"], "goal-reached", "{control:#}");
     assert_eq!(control["converged"], true, "{control:#}");
-    assert!(control["final_position_error_m"].as_f64().unwrap() < 0.01, "{control:#}");
+    assert!(
+        control["final_position_error_m"].as_f64().unwrap() < 0.01,
+        "{control:#}"
+    );
     assert_eq!(control["fov_violation_frames"], 0, "{control:#}");
     // The camera's host saw the same run end through the link.
     assert_eq!(camera["stop_reason"], "goal-reached", "{camera:#}");
@@ -206,26 +300,43 @@ fn a_split_pipeline_converges_across_two_hosts() {
 
 #[test]
 fn a_cut_link_stops_the_robot_and_the_loop_resumes_when_it_returns() {
-    let extra: Vec<String> = ["--fault", "link@8", "--set", "supervisor.restart.link.backoff_ms=2000"]
-        .iter()
-        .map(|s| (*s).to_owned())
-        .collect();
+    let extra: Vec<String> = [
+        "--fault",
+        "link@8",
+        "--set",
+        "supervisor.restart.link.backoff_ms=2000",
+    ]
+    .iter()
+    .map(|s| (*s).to_owned())
+    .collect();
     let (_camera, control, _a, _b, where_) = split_run(&extra);
     eprintln!("cut link over {where_}: {:#}", control["faults"]);
     let fault = &control["faults"][0];
     assert_eq!(fault["service"], "link", "{control:#}");
     assert_eq!(fault["fired"], true, "{control:#}");
-    assert_eq!(fault["resumed_without_stop"], false, "the robot had to stop: {control:#}");
+    assert_eq!(
+        fault["resumed_without_stop"], false,
+        "the robot had to stop: {control:#}"
+    );
     // Pose timeout (150 ms) + the plant's stop within a few steps.
-    let stop_ms = fault["stop_latency_ms"].as_f64().expect("the robot stopped");
-    assert!(stop_ms <= 400.0, "stopped {stop_ms} ms after the cut: {control:#}");
+    let stop_ms = fault["stop_latency_ms"]
+        .as_f64()
+        .expect("the robot stopped");
+    assert!(
+        stop_ms <= 400.0,
+        "stopped {stop_ms} ms after the cut: {control:#}"
+    );
     assert_eq!(control["restarts_by_service"]["link"], 1, "{control:#}");
     assert_eq!(control["stop_reason"], "goal-reached", "{control:#}");
     assert_eq!(control["converged"], true, "{control:#}");
 }
 
 fn ks(sb: &Sandbox, args: &[&str]) -> Output {
-    sb.keepsight().args(args).stderr(Stdio::piped()).output().unwrap()
+    sb.keepsight()
+        .args(args)
+        .stderr(Stdio::piped())
+        .output()
+        .unwrap()
 }
 
 #[test]
@@ -237,13 +348,22 @@ fn a_ground_station_watches_a_remote_run_and_stops_it_only_with_the_credential()
         let mut cmd = robot.keepsight();
         cmd.args(["run", "configs/paper.toml", "--out"])
             .arg(robot.out.path().join(name))
-            .args(["--set", "scenario.timing=\"realtime\"", "--set", "supervisor.progress=false"])
+            .args([
+                "--set",
+                "scenario.timing=\"realtime\"",
+                "--set",
+                "supervisor.progress=false",
+            ])
             .args(["--set", "link.enabled=true", "--set"])
             .arg(format!("link.listen=[\"{endpoint}\"]"));
         if let Some(c) = credential {
-            cmd.arg("--set").arg(format!("link.credential_file=\"{}\"", c.display()));
+            cmd.arg("--set")
+                .arg(format!("link.credential_file=\"{}\"", c.display()));
         }
-        cmd.stdout(Stdio::null()).stderr(Stdio::piped()).spawn().unwrap()
+        cmd.stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap()
     };
 
     // Without a credential: everything is readable, and a remote stop is refused.
@@ -252,7 +372,11 @@ fn a_ground_station_watches_a_remote_run_and_stops_it_only_with_the_credential()
     let deadline = Instant::now() + Duration::from_secs(30);
     let ls = loop {
         let out = ks(&ground, &["ls", "--json", "--connect", &endpoint]);
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
         let ls: Value = serde_json::from_slice(&out.stdout).unwrap();
         let running = ls["runs"][0]["services"]
             .as_array()
@@ -265,41 +389,130 @@ fn a_ground_station_watches_a_remote_run_and_stops_it_only_with_the_credential()
     let r = &ls["runs"][0];
     assert_eq!(r["live"], true, "{ls}");
     assert_eq!(r["timing"], "realtime", "{ls}");
-    assert!(r["remote"]["run_id"].as_str().unwrap().starts_with("run-"), "{ls}");
+    assert!(
+        r["remote"]["run_id"].as_str().unwrap().starts_with("run-"),
+        "{ls}"
+    );
     assert_eq!(r["remote"]["endpoint"], endpoint.as_str(), "{ls}");
     for s in r["services"].as_array().unwrap() {
-        assert!(s["pid"].is_null(), "another host's process ids are not shown: {s}");
+        assert!(
+            s["pid"].is_null(),
+            "another host's process ids are not shown: {s}"
+        );
     }
-    assert!(r["services"].as_array().unwrap().iter().any(|s| s["name"] == "link"), "{ls}");
-    let echo = ks(&ground, &["echo", "vision/pose", "--count", "5", "--json", "--connect", &endpoint]);
-    assert!(echo.status.success(), "{}", String::from_utf8_lossy(&echo.stderr));
-    let poses: Vec<Value> = String::from_utf8_lossy(&echo.stdout).lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert!(
+        r["services"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|s| s["name"] == "link"),
+        "{ls}"
+    );
+    let echo = ks(
+        &ground,
+        &[
+            "echo",
+            "vision/pose",
+            "--count",
+            "5",
+            "--json",
+            "--connect",
+            &endpoint,
+        ],
+    );
+    assert!(
+        echo.status.success(),
+        "{}",
+        String::from_utf8_lossy(&echo.stderr)
+    );
+    let poses: Vec<Value> = String::from_utf8_lossy(&echo.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
     assert_eq!(poses.len(), 5, "{poses:?}");
-    assert!(poses.windows(2).all(|w| w[1]["frame_seq"].as_u64() > w[0]["frame_seq"].as_u64()), "{poses:?}");
-    let top = ks(&ground, &["top", "--once", "--json", "--connect", &endpoint]);
-    assert!(top.status.success(), "{}", String::from_utf8_lossy(&top.stderr));
+    assert!(
+        poses
+            .windows(2)
+            .all(|w| w[1]["frame_seq"].as_u64() > w[0]["frame_seq"].as_u64()),
+        "{poses:?}"
+    );
+    let top = ks(
+        &ground,
+        &["top", "--once", "--json", "--connect", &endpoint],
+    );
+    assert!(
+        top.status.success(),
+        "{}",
+        String::from_utf8_lossy(&top.stderr)
+    );
     let top: Value = serde_json::from_slice(&top.stdout).unwrap();
     let text = top.to_string();
-    assert!(text.contains("vision/pose") && text.contains("plant/state"), "{top:#}");
+    assert!(
+        text.contains("vision/pose") && text.contains("plant/state"),
+        "{top:#}"
+    );
     let refused = ks(&ground, &["stop", "--connect", &endpoint]);
-    assert_eq!(refused.status.code(), Some(2), "{}", String::from_utf8_lossy(&refused.stderr));
+    assert_eq!(
+        refused.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&refused.stderr)
+    );
     let line = String::from_utf8_lossy(&refused.stderr);
-    assert!(line.contains("refused a remote stop") && line.lines().count() == 1, "{line}");
+    assert!(
+        line.contains("refused a remote stop") && line.lines().count() == 1,
+        "{line}"
+    );
     let out = finish(run, Duration::from_secs(120));
-    assert!(out.status.success(), "the refused stop did not end the run: {}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "the refused stop did not end the run: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 
     // With a credential on both ends the stop is taken; a wrong one reaches nothing.
     let cred = secret(robot.out.path(), "cred", "ground:correct-horse\n");
     let wrong = secret(ground.out.path(), "wrong", "ground:battery-staple\n");
     let run = spawn_robot("guarded", Some(&cred));
     std::thread::sleep(Duration::from_secs(2));
-    let denied = ks(&ground, &["stop", "--connect", &endpoint, "--credential", wrong.to_str().unwrap(), "--connect-timeout-s", "3"]);
-    assert_ne!(denied.status.code(), Some(0), "a wrong credential stopped the run");
-    let stop = ks(&ground, &["stop", "--connect", &endpoint, "--credential", cred.to_str().unwrap()]);
-    assert!(stop.status.success(), "{}", String::from_utf8_lossy(&stop.stderr));
+    let denied = ks(
+        &ground,
+        &[
+            "stop",
+            "--connect",
+            &endpoint,
+            "--credential",
+            wrong.to_str().unwrap(),
+            "--connect-timeout-s",
+            "3",
+        ],
+    );
+    assert_ne!(
+        denied.status.code(),
+        Some(0),
+        "a wrong credential stopped the run"
+    );
+    let stop = ks(
+        &ground,
+        &[
+            "stop",
+            "--connect",
+            &endpoint,
+            "--credential",
+            cred.to_str().unwrap(),
+        ],
+    );
+    assert!(
+        stop.status.success(),
+        "{}",
+        String::from_utf8_lossy(&stop.stderr)
+    );
     let out = finish(run, Duration::from_secs(30));
     assert_eq!(out.status.code(), Some(130), "stopped as Ctrl-C does");
-    let s: Value = serde_json::from_str(&std::fs::read_to_string(robot.out.path().join("guarded/summary.json")).unwrap()).unwrap();
+    let s: Value = serde_json::from_str(
+        &std::fs::read_to_string(robot.out.path().join("guarded/summary.json")).unwrap(),
+    )
+    .unwrap();
     assert_eq!(s["stop_reason"], "interrupted", "{s:#}");
     assert!(robot.leftovers().is_empty() && ground.leftovers().is_empty());
 }

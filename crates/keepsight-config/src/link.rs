@@ -117,7 +117,9 @@ pub fn check_endpoint(endpoint: &str) -> Result<(), String> {
             .chars()
             .all(|c| c.is_ascii_alphanumeric() || ".-:_".contains(c));
     if !host_ok {
-        return Err(format!("`{endpoint}`: `{host}` is not a host name or address"));
+        return Err(format!(
+            "`{endpoint}`: `{host}` is not a host name or address"
+        ));
     }
     match port.parse::<u16>() {
         Ok(p) if p > 0 => Ok(()),
@@ -132,7 +134,10 @@ impl LinkConfig {
     }
 
     pub(crate) fn validate(&self, v: &mut Validator) {
-        for (key, list) in [("link.listen", &self.listen), ("link.connect", &self.connect)] {
+        for (key, list) in [
+            ("link.listen", &self.listen),
+            ("link.connect", &self.connect),
+        ] {
             for endpoint in list {
                 if let Err(reason) = check_endpoint(endpoint) {
                     v.check(false, key, || reason);

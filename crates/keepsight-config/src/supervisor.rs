@@ -162,9 +162,16 @@ impl SupervisorConfig {
                 )
             });
             for (i, name) in list.iter().enumerate() {
-                v.check(AFFINITY_SERVICES.contains(&name.as_str()), "supervisor.services", || {
-                    format!("unknown service `{name}`; use some of {}", AFFINITY_SERVICES.join(", "))
-                });
+                v.check(
+                    AFFINITY_SERVICES.contains(&name.as_str()),
+                    "supervisor.services",
+                    || {
+                        format!(
+                            "unknown service `{name}`; use some of {}",
+                            AFFINITY_SERVICES.join(", ")
+                        )
+                    },
+                );
                 v.check(!list[..i].contains(name), "supervisor.services", || {
                     format!("`{name}` is listed twice")
                 });

@@ -50,7 +50,10 @@ fn command(remote: &Remote, endpoint: &str, run: Option<&str>) -> Result<Command
     // are not the user's business unless asked for.
     let filter = std::env::var("RUST_LOG").unwrap_or_else(|_| "warn".into());
     if !filter.contains("zenoh") {
-        cmd.env("RUST_LOG", format!("{filter},zenoh=error,zenoh_transport=error"));
+        cmd.env(
+            "RUST_LOG",
+            format!("{filter},zenoh=error,zenoh_transport=error"),
+        );
     }
     Ok(cmd)
 }
@@ -74,7 +77,8 @@ fn forward_stderr(child: &mut Child) -> Arc<Mutex<Option<String>>> {
 
 /// The child's failure as the command's: its exit code and its one line.
 fn failure(code: Option<i32>, line: Option<String>, endpoint: &str) -> LiveError {
-    let line = line.unwrap_or_else(|| format!("--connect {endpoint}: the link ended without a word"));
+    let line =
+        line.unwrap_or_else(|| format!("--connect {endpoint}: the link ended without a word"));
     match code {
         Some(2) => LiveError::BadInput(line),
         _ => LiveError::Failed(line),

@@ -90,7 +90,11 @@ fn hex(bytes: &[u8]) -> String {
 
 impl ZenohCarrier {
     /// A carrier on `session`, calling `wake` whenever there is something to receive.
-    pub fn open(session: zenoh::Session, wake: Wake, traffic: Traffic) -> Result<Self, CarrierError> {
+    pub fn open(
+        session: zenoh::Session,
+        wake: Wake,
+        traffic: Traffic,
+    ) -> Result<Self, CarrierError> {
         let id = PeerId::new(session.zid().to_le_bytes());
         let own = Arc::new(OwnOffers {
             session: session.clone(),
@@ -243,7 +247,10 @@ impl Carrier for ZenohCarrier {
         Ok(())
     }
 
-    fn open_channel(&mut self, descriptor: &ServiceDescriptor) -> Result<ZenohChannel, CarrierError> {
+    fn open_channel(
+        &mut self,
+        descriptor: &ServiceDescriptor,
+    ) -> Result<ZenohChannel, CarrierError> {
         let label = match descriptor.types {
             ServiceTypes::Event => format!("{} (event)", descriptor.name.as_str()),
             ServiceTypes::PublishSubscribe(_) => descriptor.name.as_str().to_owned(),
@@ -321,7 +328,8 @@ impl Channel for ZenohChannel {
     type Error = SendError;
 
     fn send(&mut self, frame: Frame<'_>) -> Result<(), SendError> {
-        let mut bytes = Vec::with_capacity(PeerId::LENGTH + frame.header.len() + frame.payload.len());
+        let mut bytes =
+            Vec::with_capacity(PeerId::LENGTH + frame.header.len() + frame.payload.len());
         bytes.extend_from_slice(self.id.as_bytes());
         bytes.extend_from_slice(frame.header);
         bytes.extend_from_slice(frame.payload);
@@ -347,6 +355,9 @@ mod tests {
         let key = format!("{ROOT}/peer/{}", hex(id.as_bytes()));
         assert_eq!(peer_of_key(&key), Some(id));
         assert_eq!(peer_of_key("keepsight/link/peer/zz"), None);
-        assert_eq!(peer_of_key(&format!("{ROOT}/peer/{}", "g".repeat(32))), None);
+        assert_eq!(
+            peer_of_key(&format!("{ROOT}/peer/{}", "g".repeat(32))),
+            None
+        );
     }
 }

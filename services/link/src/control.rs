@@ -67,7 +67,9 @@ pub fn serve(
                     .callback({
                         let key = key.clone();
                         move |query| {
-                            tracing::warn!("a remote stop request arrived over the authenticated link");
+                            tracing::warn!(
+                                "a remote stop request arrived over the authenticated link"
+                            );
                             let answer = match stop() {
                                 Ok(text) => text,
                                 Err(text) => format!("error: {text}"),
@@ -120,11 +122,7 @@ pub fn wait_for_runs(session: &zenoh::Session, patience: Duration) -> Vec<(Strin
 
 /// Asks run `run_id` to stop; its answer, or `None` when nobody answered within `timeout`.
 pub fn request_stop(session: &zenoh::Session, run_id: &str, timeout: Duration) -> Option<String> {
-    let replies = session
-        .get(stop_key(run_id))
-        .timeout(timeout)
-        .wait()
-        .ok()?;
+    let replies = session.get(stop_key(run_id)).timeout(timeout).wait().ok()?;
     while let Ok(reply) = replies.recv() {
         if let Ok(sample) = reply.result() {
             return Some(String::from_utf8_lossy(&sample.payload().to_bytes()).into_owned());

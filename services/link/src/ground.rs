@@ -68,8 +68,12 @@ fn pick_run(
             )));
         }
     };
-    let info: RunInfo = serde_json::from_slice(&chosen.1)
-        .map_err(|e| Failure::failed(format!("run {}: its run-info does not parse: {e}", chosen.0)))?;
+    let info: RunInfo = serde_json::from_slice(&chosen.1).map_err(|e| {
+        Failure::failed(format!(
+            "run {}: its run-info does not parse: {e}",
+            chosen.0
+        ))
+    })?;
     Ok((chosen.0, info))
 }
 
@@ -91,7 +95,8 @@ fn mirrored(mut info: RunInfo, local_id: &str, endpoint: &str) -> RunInfo {
 /// The body of `keepsight-link ground`.
 pub fn run(args: &GroundArgs) -> Result<(), Failure> {
     for e in &args.connect {
-        keepsight_config::check_endpoint(e).map_err(|r| Failure::bad_input(format!("--connect: {r}")))?;
+        keepsight_config::check_endpoint(e)
+            .map_err(|r| Failure::bad_input(format!("--connect: {r}")))?;
     }
     let credential = args
         .credential
@@ -111,7 +116,10 @@ pub fn run(args: &GroundArgs) -> Result<(), Failure> {
     if args.stop {
         return stop(&session, &run_id, patience);
     }
-    let base = args.base.as_ref().expect("clap requires --base without --stop");
+    let base = args
+        .base
+        .as_ref()
+        .expect("clap requires --base without --stop");
     let local_id = RunNamespace::fresh_run_id(std::process::id()).replacen("run-", "gs-", 1);
     let ns = RunNamespace::with_base(&local_id, base).map_err(Failure::bad_input)?;
     ns.create().map_err(Failure::failed)?;
@@ -185,5 +193,7 @@ fn stop(session: &zenoh::Session, run_id: &str, patience: Duration) -> Result<()
         }
         std::thread::sleep(Duration::from_millis(200));
     }
-    Err(Failure::failed(format!("stop: run {run_id} is still answering after the stop request")))
+    Err(Failure::failed(format!(
+        "stop: run {run_id} is still answering after the stop request"
+    )))
 }

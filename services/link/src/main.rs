@@ -20,7 +20,10 @@ use std::process::ExitCode;
 
 /// `keepsight-link ground ...`.
 #[derive(Debug, Parser)]
-#[command(name = "keepsight-link ground", about = "A ground station's mirror of a remote run")]
+#[command(
+    name = "keepsight-link ground",
+    about = "A ground station's mirror of a remote run"
+)]
 struct GroundCli {
     #[command(flatten)]
     args: ground::GroundArgs,

@@ -16,8 +16,10 @@ const REPORT_EVERY: Duration = Duration::from_secs(10);
 
 /// The credential `[link]` names, read and checked (bad input when unusable).
 pub fn credential(file: Option<&std::path::Path>) -> Result<Option<Credential>, Failure> {
-    file.map(|f| Credential::read(f).map_err(|e| Failure::bad_input(format!("link.credential_file: {e}"))))
-        .transpose()
+    file.map(|f| {
+        Credential::read(f).map_err(|e| Failure::bad_input(format!("link.credential_file: {e}")))
+    })
+    .transpose()
 }
 
 /// Opens the Zenoh session of `plan`.
@@ -66,8 +68,8 @@ pub fn run(ctx: &ServiceContext) -> Result<(), Failure> {
         credential,
     };
     let session = open_session(&plan)?;
-    let mut pump = Pump::new(&ctx.participant, &ctx.ns, &session, &link.topics)
-        .map_err(Failure::failed)?;
+    let mut pump =
+        Pump::new(&ctx.participant, &ctx.ns, &session, &link.topics).map_err(Failure::failed)?;
     let stop: Option<Box<dyn Fn() -> Result<String, String> + Send + Sync>> =
         authenticated.then(|| Box::new(stop_supervisor) as _);
     let _control = control::serve(

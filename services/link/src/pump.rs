@@ -8,8 +8,8 @@ use iceoryx2::prelude::*;
 use iceoryx2_link::Link;
 use iceoryx2_link_tunnel::Tunnel;
 use keepsight_ipc::{
-    Credentials, Ipc, IpcError, LoopExit, Participant, RunNamespace, TopicListener, WaitInput, Wake as LoopWake,
-    mirror_config, run_wait_loop,
+    Credentials, Ipc, IpcError, LoopExit, Participant, RunNamespace, TopicListener, WaitInput,
+    Wake as LoopWake, mirror_config, run_wait_loop,
 };
 use keepsight_msgs::topics::SMALL_MESSAGE_QOS;
 use std::ops::ControlFlow;
@@ -131,8 +131,11 @@ fn spawn_waker(ns: RunNamespace) -> Result<Wake, PumpError> {
     std::thread::Builder::new()
         .name("link-wake".into())
         .spawn(move || {
-            let ports = Participant::join_with(&ns, "link-wake", Credentials::default())
-                .and_then(|p| p.topic_notifier(WAKE_SERVICE, &SMALL_MESSAGE_QOS).map(|n| (p, n)));
+            let ports =
+                Participant::join_with(&ns, "link-wake", Credentials::default()).and_then(|p| {
+                    p.topic_notifier(WAKE_SERVICE, &SMALL_MESSAGE_QOS)
+                        .map(|n| (p, n))
+                });
             match ports {
                 Ok((_participant, notifier)) => {
                     let _ = ready_tx.send(Ok(()));

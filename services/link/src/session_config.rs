@@ -128,15 +128,25 @@ mod tests {
         std::fs::write(&path, "robot:s3cret\n").unwrap();
         std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o644)).unwrap();
         let e = Credential::read(&path).unwrap_err();
-        assert!(e.contains("readable by group or others") && e.contains("0644"), "{e}");
+        assert!(
+            e.contains("readable by group or others") && e.contains("0644"),
+            "{e}"
+        );
         std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o600)).unwrap();
         let c = Credential::read(&path).unwrap();
         assert_eq!((c.user.as_str(), c.password.as_str()), ("robot", "s3cret"));
-        assert!(!format!("{c:?}").contains("s3cret"), "the password is never printed");
+        assert!(
+            !format!("{c:?}").contains("s3cret"),
+            "the password is never printed"
+        );
         let json = plan(Some(c)).to_json();
         assert_eq!(json["transport"]["auth"]["usrpwd"]["user"], "robot");
         std::fs::write(&path, "no-colon\n").unwrap();
-        assert!(Credential::read(&path).unwrap_err().contains("user:password"));
+        assert!(
+            Credential::read(&path)
+                .unwrap_err()
+                .contains("user:password")
+        );
         std::fs::write(&path, ":pw\n").unwrap();
         assert!(Credential::read(&path).is_err());
         assert!(Credential::read(&dir.path().join("missing")).is_err());

@@ -84,6 +84,11 @@ mod tests {
         assert_eq!(snap["vision/pose"].bytes_out, 6000);
         assert_eq!(snap["control/command"].frames_in, 1);
         let lines = rate_lines(&snap, 2.0);
-        assert!(lines.iter().any(|l| l.starts_with("vision/pose: out 15.0 msg/s 3000 B/s")), "{lines:?}");
+        assert!(
+            lines
+                .iter()
+                .any(|l| l.starts_with("vision/pose: out 15.0 msg/s 3000 B/s")),
+            "{lines:?}"
+        );
     }
 }
