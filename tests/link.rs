@@ -75,8 +75,8 @@ impl NetPair {
         ip(&[
             "link", "add", &veth[0], "type", "veth", "peer", "name", &veth[1],
         ])?;
-        for i in 0..2 {
-            ip(&["link", "set", &veth[i], "netns", &pair.names[i]])?;
+        for (i, veth) in veth.iter().enumerate() {
+            ip(&["link", "set", veth, "netns", &pair.names[i]])?;
             ip(&[
                 "-n",
                 &pair.names[i],
@@ -84,9 +84,9 @@ impl NetPair {
                 "add",
                 &format!("{}/24", pair.addrs[i]),
                 "dev",
-                &veth[i],
+                veth,
             ])?;
-            ip(&["-n", &pair.names[i], "link", "set", &veth[i], "up"])?;
+            ip(&["-n", &pair.names[i], "link", "set", veth, "up"])?;
             ip(&["-n", &pair.names[i], "link", "set", "lo", "up"])?;
         }
         // Measurements may shape the virtual network: e.g. KEEPSIGHT_LINK_NETEM="delay 5ms

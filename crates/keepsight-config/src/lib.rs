@@ -143,11 +143,12 @@ impl Config {
                     .into()
             },
         );
-        for topic in ["vision/pose", "plant/state"] {
-            v.check(self.link.carries(topic), "link.topics", || {
+        let synthetic = self.camera.backend == CameraBackend::Synthetic;
+        for (topic, needed) in [("vision/pose", true), ("plant/state", synthetic)] {
+            v.check(!needed || self.link.carries(topic), "link.topics", || {
                 format!(
                     "a split pipeline needs `{topic}` to cross the link (poses to the controller's \
-                     host, the robot's state to the camera's)"
+                     host; the robot's state to the synthetic camera's)"
                 )
             });
         }

@@ -145,7 +145,7 @@ impl LinkConfig {
             }
         }
         v.check(
-            !self.enabled || !(self.listen.is_empty() && self.connect.is_empty()),
+            !self.enabled || !self.listen.is_empty() || !self.connect.is_empty(),
             "link.listen",
             || "the link is enabled but has no endpoint: give link.listen or link.connect".into(),
         );

@@ -349,3 +349,66 @@ fn lock_memory_and_cpu_affinity_parse_and_validate() {
         assert!(e.reason.contains(words), "{set}: {e}");
     }
 }
+
+#[test]
+fn a_split_pipeline_needs_a_link_realtime_and_a_token() {
+    let split = "supervisor.services=[\"controller\",\"plant\"]";
+    let e = err("", &[split, "scenario.timing=\"realtime\""]);
+    assert_eq!(e.key, "supervisor.services");
+    assert!(e.reason.contains("[link] is not enabled"), "{}", e.reason);
+    let linked = ["link.enabled=true", "link.connect=[\"tcp/10.0.0.1:7447\"]"];
+    let e = err(
+        "",
+        &[split, linked[0], linked[1], "scenario.timing=\"lockstep\""],
+    );
+    assert_eq!(e.key, "scenario.timing");
+    let e = err(
+        "",
+        &[split, linked[0], linked[1], "scenario.timing=\"realtime\""],
+    );
+    assert_eq!(e.key, "link.token_file");
+    let ok = parse(
+        "t.toml",
+        "",
+        &[
+            split,
+            linked[0],
+            linked[1],
+            "scenario.timing=\"realtime\"",
+            "link.token_file=\"/etc/t\"",
+        ]
+        .map(String::from),
+    )
+    .unwrap();
+    assert!(ok.supervisor.split() && !ok.supervisor.runs("camera") && ok.supervisor.runs("plant"));
+    let e = err(
+        "",
+        &["supervisor.services=[\"camera\",\"controller\",\"plant\"]"],
+    );
+    assert!(e.reason.contains("same host"), "{}", e.reason);
+    let e = err("", &["supervisor.services=[\"camera\",\"camera\"]"]);
+    assert!(e.reason.contains("twice"), "{}", e.reason);
+    let e = err("", &["supervisor.services=[\"motors\"]"]);
+    assert!(
+        e.reason.contains("unknown service `motors`"),
+        "{}",
+        e.reason
+    );
+}
+
+#[test]
+fn link_endpoints_and_topics_are_checked() {
+    let e = err("", &["link.enabled=true"]);
+    assert_eq!(e.key, "link.listen");
+    let e = err("", &["link.listen=[\"udp/0.0.0.0:7447\"]"]);
+    assert!(e.key == "link.listen" && e.reason.contains("udp"), "{e:?}");
+    let e = err("", &["link.topics=[\"camera/frame\"]"]);
+    assert!(
+        e.key == "link.topics" && e.reason.contains("camera's host"),
+        "{e:?}"
+    );
+    let e = err("", &["link.topics=[\"vision/pose\",\"vision/pose\"]"]);
+    assert!(e.reason.contains("twice"), "{e:?}");
+    let e = err("", &["link.mode=\"mesh\""]);
+    assert_eq!(e.key, "link.mode");
+}
