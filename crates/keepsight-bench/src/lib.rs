@@ -61,6 +61,53 @@ pub struct BenchOptions {
     pub command: String,
     /// Before each part, wait up to this long for other load to settle.
     pub wait_quiet: Duration,
+    /// The parts to run (all three by default).
+    pub parts: Parts,
+}
+
+/// Which parts of the bench run (`--parts transport,pipeline,compute`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Parts {
+    /// Transport cases.
+    pub transport: bool,
+    /// Pipeline runs.
+    pub pipeline: bool,
+    /// Compute operations.
+    pub compute: bool,
+}
+
+impl Default for Parts {
+    fn default() -> Self {
+        Parts {
+            transport: true,
+            pipeline: true,
+            compute: true,
+        }
+    }
+}
+
+impl Parts {
+    /// The parts named in `list` (comma-separated `transport`, `pipeline`, `compute`).
+    pub fn parse(list: &str) -> Result<Self, String> {
+        let mut p = Parts {
+            transport: false,
+            pipeline: false,
+            compute: false,
+        };
+        for name in list.split(',').map(str::trim) {
+            match name {
+                "transport" => p.transport = true,
+                "pipeline" => p.pipeline = true,
+                "compute" => p.compute = true,
+                other => {
+                    return Err(format!(
+                        "unknown part `{other}` (expected transport, pipeline, compute)"
+                    ));
+                }
+            }
+        }
+        Ok(p)
+    }
 }
 
 /// Why the bench failed.
@@ -110,6 +157,21 @@ pub struct Plan {
 }
 
 impl Plan {
+    /// The plan for `quick` or the full bench, restricted to `parts`.
+    pub fn for_parts(quick: bool, parts: Parts) -> Self {
+        let mut plan = Plan::new(quick);
+        if !parts.transport {
+            plan.transport_cases.clear();
+        }
+        if !parts.pipeline {
+            plan.pipeline.clear();
+        }
+        if !parts.compute {
+            plan.compute_frames = 0;
+        }
+        plan
+    }
+
     /// The plan for `quick` or the full bench.
     pub fn new(quick: bool) -> Self {
         Plan {
@@ -149,7 +211,7 @@ pub fn run(opts: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchFile, Be
     let started_unix_s = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map_or(0, |d| d.as_secs());
-    let mut plan = Plan::new(opts.quick);
+    let mut plan = Plan::for_parts(opts.quick, opts.parts);
     let rt_skipped = match affinity::fifo_permitted() {
         Ok(()) => None,
         Err(e) => {
@@ -227,7 +289,9 @@ pub fn run(opts: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchFile, Be
         bench.load.push(s);
     };
 
-    sample_load(&mut bench, "transport");
+    if !plan.transport_cases.is_empty() {
+        sample_load(&mut bench, "transport");
+    }
     let env = TransportEnv {
         peer_exe: opts.peer_exe.clone(),
         base: transport_base.clone(),
@@ -240,7 +304,9 @@ pub fn run(opts: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchFile, Be
         .measurements
         .extend(transport::results::measurements(&outcomes));
 
-    sample_load(&mut bench, "pipeline");
+    if !plan.pipeline.is_empty() {
+        sample_load(&mut bench, "pipeline");
+    }
     for &variant in &plan.pipeline {
         let label = variant.label();
         let req = pipeline::PipelineRequest {
@@ -284,18 +350,20 @@ pub fn run(opts: &BenchOptions, progress: &dyn Fn(&str)) -> Result<BenchFile, Be
         bench.measurements.push(r);
     }
 
-    sample_load(&mut bench, "compute");
-    progress(&format!(
-        "compute: {} frames in process ...",
-        plan.compute_frames
-    ));
-    match compute::measure(&config, plan.compute_frames) {
-        Ok(t) => bench.measurements.extend(compute::measurements(&t, &image)),
-        Err(e) => warn(
-            &mut bench,
-            progress,
-            format!("compute: {}", keepsight_runtime::ErrorChain(&e)),
-        ),
+    if plan.compute_frames > 0 {
+        sample_load(&mut bench, "compute");
+        progress(&format!(
+            "compute: {} frames in process ...",
+            plan.compute_frames
+        ));
+        match compute::measure(&config, plan.compute_frames) {
+            Ok(t) => bench.measurements.extend(compute::measurements(&t, &image)),
+            Err(e) => warn(
+                &mut bench,
+                progress,
+                format!("compute: {}", keepsight_runtime::ErrorChain(&e)),
+            ),
+        }
     }
     let _ = std::fs::remove_dir_all(&base);
     let _ = std::fs::remove_dir_all(&transport_base);
@@ -442,7 +510,9 @@ pub fn expected_ids(plan: &Plan) -> Vec<String> {
     {
         v.push(recorded::ratio_id());
     }
-    v.extend(ids::COMPUTE_OPS.iter().map(|op| ids::compute(op)));
+    if plan.compute_frames > 0 {
+        v.extend(ids::COMPUTE_OPS.iter().map(|op| ids::compute(op)));
+    }
     v
 }
 

@@ -24,6 +24,9 @@ struct BenchArgs {
     /// Before each part, wait up to SECONDS for other load (e.g. builds) to settle.
     #[arg(long, value_name = "SECONDS", default_value_t = 0.0)]
     wait_quiet: f64,
+    /// Run only these parts (comma-separated: transport, pipeline, compute).
+    #[arg(long, value_name = "LIST", default_value = "transport,pipeline,compute")]
+    parts: String,
 }
 
 /// How the bench failed: bad input (exit 2, one line) or a failure while running (exit 1).
@@ -76,6 +79,8 @@ fn run(args: &BenchArgs, program: &str) -> Result<ExitCode, Failure> {
             args.out.display()
         )));
     }
+    let parts = bench::Parts::parse(&args.parts)
+        .map_err(|e| Failure::BadInput(format!("keepsight: --parts: {e}")))?;
     keepsight_runtime::init_logging();
     let command = std::iter::once(program.to_owned())
         .chain(std::env::args().skip(1))
@@ -89,6 +94,7 @@ fn run(args: &BenchArgs, program: &str) -> Result<ExitCode, Failure> {
         peer_exe: binary("keepsight-bench-peer")?,
         command,
         wait_quiet: keepsight_config::duration_from_s(args.wait_quiet),
+        parts,
     };
     let progress = |line: &str| {
         let mut err = std::io::stderr().lock();
