@@ -3,11 +3,11 @@
 //! background-subtracted centroid in a window grown by [`WINDOW_GROW_PX`] around each
 //! component (docs/control.md §6.1).
 
+use super::components::{Component, ComponentFinder, bright_from};
+use super::moments::WindowMoments;
 use core::ffi::c_void;
 use opencv::boxed_ref::BoxedRef;
-use opencv::core::{CV_8UC1, CV_32F, CV_32S, Mat, Rect};
-use opencv::imgproc;
-use opencv::prelude::*;
+use opencv::core::{CV_8UC1, Mat, Rect};
 
 /// Pixels added on each side of a component's bounding box for its centroid window.
 pub const WINDOW_GROW_PX: i32 = 3;
@@ -154,16 +154,12 @@ pub struct BlobParams {
     pub border_margin_px: f64,
 }
 
-/// Extracts blobs; keeps its OpenCV scratch matrices between calls.
+/// Extracts blobs; keeps its scratch vectors between calls.
 #[derive(Debug)]
 pub struct BlobFinder {
     params: BlobParams,
-    binary: Mat,
-    labels: Mat,
-    stats: Mat,
-    centroids: Mat,
-    weights: Mat,
-    positive: Mat,
+    components: ComponentFinder,
+    found: Vec<Component>,
 }
 
 impl BlobFinder {
@@ -171,55 +167,29 @@ impl BlobFinder {
     pub fn new(params: BlobParams) -> Self {
         BlobFinder {
             params,
-            binary: Mat::default(),
-            labels: Mat::default(),
-            stats: Mat::default(),
-            centroids: Mat::default(),
-            weights: Mat::default(),
-            positive: Mat::default(),
+            components: ComponentFinder::default(),
+            found: Vec::new(),
         }
     }
 
-    /// Appends the area-gated blobs of `region` of `image` to `out`.
-    pub fn find(
-        &mut self,
-        image: &GrayImage<'_>,
-        region: Rect,
-        out: &mut Vec<Blob>,
-    ) -> opencv::Result<()> {
-        let mat = image.mat()?;
-        let (background_dn, noise_dn) = image.background_dn(&region);
-        let roi = Mat::roi(&mat, region)?;
-        imgproc::threshold(
-            &roi,
-            &mut self.binary,
-            background_dn + self.params.threshold_dn,
-            255.0,
-            imgproc::THRESH_BINARY,
-        )?;
-        let n = imgproc::connected_components_with_stats(
-            &self.binary,
-            &mut self.labels,
-            &mut self.stats,
-            &mut self.centroids,
-            8,
-            CV_32S,
-        )?;
-        let margin = self.params.border_margin_px;
+    /// Appends the area-gated blobs of `region` of `image` (clipped to the image) to `out`.
+    pub fn find(&mut self, image: &GrayImage<'_>, region: Rect, out: &mut Vec<Blob>) {
         let (w, h) = (image.width as i32, image.height as i32);
-        for label in 1..n {
-            let stat =
-                |col: i32| -> opencv::Result<i32> { Ok(*self.stats.at_2d::<i32>(label, col)?) };
-            let area = stat(imgproc::CC_STAT_AREA)? as u32;
+        let region = region & Rect::new(0, 0, w, h);
+        if region.width <= 0 || region.height <= 0 {
+            return;
+        }
+        let (background_dn, noise_dn) = image.background_dn(&region);
+        self.found.clear();
+        let bright = bright_from(background_dn + self.params.threshold_dn);
+        self.components
+            .find(image, region, bright, &mut self.found);
+        let margin = self.params.border_margin_px;
+        for c in &self.found {
+            let (area, bbox) = (c.area_px, c.bbox);
             if area < self.params.min_area_px || area > self.params.max_area_px {
                 continue;
             }
-            let bbox = Rect::new(
-                stat(imgproc::CC_STAT_LEFT)? + region.x,
-                stat(imgproc::CC_STAT_TOP)? + region.y,
-                stat(imgproc::CC_STAT_WIDTH)?,
-                stat(imgproc::CC_STAT_HEIGHT)?,
-            );
             let grown = Rect::new(
                 bbox.x - WINDOW_GROW_PX,
                 bbox.y - WINDOW_GROW_PX,
@@ -237,8 +207,7 @@ impl BlobFinder {
             .min()
             .unwrap_or(0);
             let at_border = window != grown || (edge_gap as f64) < margin;
-            let (centroid_px, shape) =
-                self.weighted_centroid(&mat, image, window, background_dn, noise_dn)?;
+            let (centroid_px, shape) = weighted_centroid(image, window, background_dn, noise_dn);
             out.push(Blob {
                 centroid_px,
                 area_px: area,
@@ -247,81 +216,59 @@ impl BlobFinder {
                 at_border,
             });
         }
-        Ok(())
     }
+}
 
-    /// Intensity-weighted, background-subtracted centroid of `window` (OpenCV moments),
-    /// refined by [`gaussian_weighted_centroid`], and the spot's brightness and shape.
-    fn weighted_centroid(
-        &mut self,
-        image: &impl MatTraitConst,
-        gray: &GrayImage<'_>,
-        window: Rect,
-        background_dn: f64,
-        noise_dn: f64,
-    ) -> opencv::Result<([f64; 2], SpotShape)> {
-        let roi = Mat::roi(image, window)?;
-        let mut max_dn = 0.0;
-        opencv::core::min_max_loc(
-            &roi,
-            None,
-            Some(&mut max_dn),
-            None,
-            None,
-            &opencv::core::no_array(),
-        )?;
-        roi.convert_to(&mut self.weights, CV_32F, 1.0, -background_dn)?;
-        let m = imgproc::moments(&self.weights, false)?;
-        let mut shape = SpotShape {
-            flux_dn: m.m00,
-            background_dn,
-            noise_dn,
-            weight_sigma_px: 1.0,
-            window_px: (window.width * window.height) as u32,
-            covariance_px2: [0.0; 3],
-            saturated: max_dn >= 255.0,
-        };
-        if m.m00 <= 0.0 {
-            let c = [
-                window.x as f64 + (window.width - 1) as f64 / 2.0,
-                window.y as f64 + (window.height - 1) as f64 / 2.0,
-            ];
-            return Ok((c, shape));
-        }
-        let moments_centroid = [
-            window.x as f64 + m.m10 / m.m00,
-            window.y as f64 + m.m01 / m.m00,
+/// Intensity-weighted, background-subtracted centroid of `window` (its moments), refined by
+/// [`gaussian_weighted_centroid`], and the spot's brightness and shape.
+fn weighted_centroid(
+    gray: &GrayImage<'_>,
+    window: Rect,
+    background_dn: f64,
+    noise_dn: f64,
+) -> ([f64; 2], SpotShape) {
+    let m = WindowMoments::of(gray, window, background_dn);
+    let mut shape = SpotShape {
+        flux_dn: m.m00,
+        background_dn,
+        noise_dn,
+        weight_sigma_px: 1.0,
+        window_px: (window.width * window.height) as u32,
+        covariance_px2: [0.0; 3],
+        saturated: m.max_dn == 255,
+    };
+    if m.m00 <= 0.0 {
+        let c = [
+            window.x as f64 + (window.width - 1) as f64 / 2.0,
+            window.y as f64 + (window.height - 1) as f64 / 2.0,
         ];
-        // Spot width for the weighting: second moments of the positive part of the window.
-        imgproc::threshold(
-            &self.weights,
-            &mut self.positive,
-            0.0,
-            0.0,
-            imgproc::THRESH_TOZERO,
-        )?;
-        let mp = imgproc::moments(&self.positive, false)?;
-        let sigma_w = if mp.m00 > 0.0 {
-            shape.covariance_px2 = [mp.mu20 / mp.m00, mp.mu02 / mp.m00, mp.mu11 / mp.m00];
-            ((mp.mu20 + mp.mu02) / (2.0 * mp.m00)).sqrt()
-        } else {
-            1.0
-        };
-        shape.weight_sigma_px = sigma_w.clamp(MIN_WEIGHT_SIGMA_PX, MAX_WEIGHT_SIGMA_PX);
-        let refined = gaussian_weighted_centroid(
-            gray,
-            moments_centroid,
-            shape.weight_sigma_px,
-            background_dn,
-        );
-        Ok((refined.unwrap_or(moments_centroid), shape))
+        return (c, shape);
     }
+    let moments_centroid = [
+        window.x as f64 + m.m10 / m.m00,
+        window.y as f64 + m.m01 / m.m00,
+    ];
+    // Spot width for the weighting: second moments of the positive part of the window.
+    let sigma_w = match m.positive_covariance_px2() {
+        Some(cov) => {
+            shape.covariance_px2 = cov;
+            (0.5 * (cov[0] + cov[1])).sqrt()
+        }
+        None => 1.0,
+    };
+    shape.weight_sigma_px = sigma_w.clamp(MIN_WEIGHT_SIGMA_PX, MAX_WEIGHT_SIGMA_PX);
+    let refined =
+        gaussian_weighted_centroid(gray, moments_centroid, shape.weight_sigma_px, background_dn);
+    (refined.unwrap_or(moments_centroid), shape)
 }
 
 /// Narrowest Gaussian weight used in centroid refinement, pixels.
 pub const MIN_WEIGHT_SIGMA_PX: f64 = 0.8;
 /// Widest Gaussian weight used in centroid refinement, pixels.
 pub const MAX_WEIGHT_SIGMA_PX: f64 = 12.0;
+
+/// Half width of the refinement window at the widest weight, pixels.
+const MAX_HALF_WIDTH_PX: i64 = (3.0 * MAX_WEIGHT_SIGMA_PX) as i64 + 1;
 
 /// Iterated Gaussian-weighted centroid: c ← Σ w(x − c) (I − b) x / Σ w(x − c) (I − b) with
 /// w a Gaussian of width `sigma_w_px`, from `start` until it moves less than 1e-4 px.
@@ -337,7 +284,7 @@ pub fn gaussian_weighted_centroid(
     sigma_w_px: f64,
     background_dn: f64,
 ) -> Option<[f64; 2]> {
-    let half = (3.0 * sigma_w_px).ceil() as i64 + 1;
+    let half = ((3.0 * sigma_w_px).ceil() as i64 + 1).min(MAX_HALF_WIDTH_PX);
     let inv = -0.5 / (sigma_w_px * sigma_w_px);
     let (w, h) = (image.width as i64, image.height as i64);
     let mut c = start;
@@ -346,19 +293,19 @@ pub fn gaussian_weighted_centroid(
         let (x0, x1) = ((cu - half).max(0), (cu + half).min(w - 1));
         let (y0, y1) = ((cv - half).max(0), (cv + half).min(h - 1));
         // The Gaussian weight is separable: one exp per column and per row.
-        let wx: Vec<f64> = (x0..=x1)
-            .map(|x| {
-                let dx = x as f64 - c[0];
-                (dx * dx * inv).exp()
-            })
-            .collect();
+        let mut wx_buf = [0.0f64; 2 * MAX_HALF_WIDTH_PX as usize + 1];
+        let wx = &mut wx_buf[..(x1 - x0 + 1) as usize];
+        for (k, w) in wx.iter_mut().enumerate() {
+            let dx = (x0 + k as i64) as f64 - c[0];
+            *w = (dx * dx * inv).exp();
+        }
         let (mut s, mut su, mut sv) = (0.0, 0.0, 0.0);
         for y in y0..=y1 {
             let dy = y as f64 - c[1];
             let wy = (dy * dy * inv).exp();
             let row = &image.data[y as usize * image.stride as usize + x0 as usize..];
             let (mut rs, mut rsu) = (0.0, 0.0);
-            for (k, (&p, &w)) in row.iter().zip(&wx).enumerate() {
+            for (k, (&p, &w)) in row.iter().zip(wx.iter()).enumerate() {
                 let wgt = w * (p as f64 - background_dn);
                 rs += wgt;
                 rsu += wgt * (x0 as f64 + k as f64);
@@ -411,9 +358,7 @@ mod tests {
     /// The blobs a fresh finder with the test parameters finds in `region` of `view`.
     fn find_in(view: &GrayImage<'_>, region: Rect) -> Vec<Blob> {
         let mut blobs = Vec::new();
-        BlobFinder::new(params())
-            .find(view, region, &mut blobs)
-            .unwrap();
+        BlobFinder::new(params()).find(view, region, &mut blobs);
         blobs
     }
 

@@ -6,6 +6,8 @@
 //! corners each stayed inside their region, the whole frame is searched.
 
 pub mod blobs;
+pub mod components;
+pub mod moments;
 pub mod square;
 
 use crate::camera_model::CvCamera;
@@ -136,9 +138,7 @@ impl LedDetector {
             blobs_found: n as u32,
         };
         self.blobs.clear();
-        if self.finder.find(image, region, &mut self.blobs).is_err() {
-            return Err(fail(PoseInvalidReason::BadFrame, 0));
-        }
+        self.finder.find(image, region, &mut self.blobs);
         let n = self.blobs.len();
         let any_at_border = self.blobs.iter().any(|b| b.at_border);
         if n > MAX_CANDIDATES {
