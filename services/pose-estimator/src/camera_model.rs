@@ -38,6 +38,13 @@ impl CvCamera {
 
     /// Normalized image coordinates of pixel coordinates (undistorted, then K⁻¹).
     pub fn normalize_px(&self, px: &[[f64; 2]]) -> opencv::Result<Vec<[f64; 2]>> {
+        if !self.intrinsics.is_distorted() {
+            let k = &self.intrinsics;
+            return Ok(px
+                .iter()
+                .map(|p| [(p[0] - k.cx_px) / k.fx_px, (p[1] - k.cy_px) / k.fy_px])
+                .collect());
+        }
         self.undistort(px, &no_array())
     }
 

@@ -2,35 +2,33 @@
 //! Euclidean decomposition, choice of the physical solution, planar pose
 //! (docs/control.md §5.1–§5.4).
 //!
-//! With image 1 = goal and image 2 = current, OpenCV's `findHomography(goal, current)` gives
-//! G ~ K (R + t n*ᵀ / d*) K⁻¹ and `decomposeHomographyMat(G, K)` returns (R, t/d*, n*)
-//! candidates, R = R_1to2. `filterHomographyDecompByVisibleRefpoints` keeps those with every
-//! LED in front of both cameras (normalized points, CV_32FC2), and of these the one whose
-//! normal is closest to the known goal-frame normal n* is taken (§5.2). Near the goal,
-//! OpenCV returns a single pure-rotation solution with t = 0 and n = 0 that the visibility
-//! filter would reject: that case is taken as "at the goal position, rotated by R" (§5.2 item 3).
+//! With image 1 = goal and image 2 = current, the homography goal → current of the four
+//! LEDs is G ~ K (R + t n*ᵀ / d*) K⁻¹ ([`decompose::homography_of_four`], what OpenCV's
+//! `findHomography` gives for four points), and its Euclidean decomposition
+//! ([`decompose::decompose`], the one of OpenCV's `decomposeHomographyMat`) gives
+//! (R, t/d*, n*) candidates, R = R_1to2. Those with every LED in front of both cameras are
+//! kept ([`decompose::visible`]), and of these the one whose normal is closest to the known
+//! goal-frame normal n* is taken (§5.2). Near the goal the decomposition is a single
+//! pure rotation with t = 0 and n = 0 that the visibility filter would reject: that case is
+//! taken as "at the goal position, rotated by R" (§5.2 item 3).
 //!
 //! The solver works in normalized coordinates (K = I) of a goal camera rolled by
 //! [`VIRTUAL_ROLL_RAD`] about its optical axis (see there for why); the roll is undone exactly.
 
-use crate::camera_model::{CvCamera, VIRTUAL_ROLL_RAD, mat3, roll_matrix, rotate_normalized, vec3};
+use crate::camera_model::{CvCamera, VIRTUAL_ROLL_RAD, roll_matrix, rotate_normalized};
 use crate::detect::LedDetection;
 use crate::goal::GoalFeatures;
 use crate::planar::robot_pose_of_camera;
 use keepsight_geometry::{CameraPose, Landmark};
 use keepsight_msgs::{Pose2, PoseInvalidReason};
 use nalgebra::{Matrix3, Vector3};
-use opencv::calib3d;
-use opencv::core::{CV_64F, Mat, Point2d, Point2f, Vector, no_array};
-use opencv::prelude::*;
 
 /// Pose from the homography between the goal image and the current image.
 #[derive(Debug)]
 pub struct HomographySolver {
     /// Goal LEDs in normalized coordinates of the virtually rolled goal camera.
-    goal_rolled: Vec<[f64; 2]>,
+    goal_rolled: [[f64; 2]; 4],
     roll: Matrix3<f64>,
-    identity_k: Mat,
     d_star_m: f64,
     goal_camera: CameraPose,
     /// Unit plane normal in the rolled goal camera frame, pointing from camera to plane.
@@ -58,10 +56,10 @@ impl HomographySolver {
         let roll = roll_matrix(VIRTUAL_ROLL_RAD);
         let goal_camera = CameraPose::of_robot(goal_image_pose);
         let n_star = goal_camera.r_cw.inverse() * (-landmark.normal_w());
+        let g = rotate_normalized(&roll, &camera.normalize_px(&goal.leds_px)?);
         Ok(HomographySolver {
-            goal_rolled: rotate_normalized(&roll, &camera.normalize_px(&goal.leds_px)?),
+            goal_rolled: [g[0], g[1], g[2], g[3]],
             roll,
-            identity_k: Mat::eye(3, 3, CV_64F)?.to_mat()?,
             d_star_m: goal.d_star_m,
             goal_camera,
             n_star_rolled: roll * n_star,
@@ -87,53 +85,30 @@ impl HomographySolver {
         // Normalized coordinates throughout, so K = I: G = H' = H R_zᵀ for the rolled goal
         // frame, i.e. R' = R R_zᵀ, t' = t, n' = R_z n.
         let current = camera.normalize_px(&det.leds_px)?;
-        let g = calib3d::find_homography(
-            &points_2d(&self.goal_rolled),
-            &points_2d(&current),
-            &mut no_array(),
-            0,
-            3.0,
-        )?;
-        if g.empty() {
+        let current = [current[0], current[1], current[2], current[3]];
+        let Some(g) = decompose::homography_of_four(&self.goal_rolled, &current) else {
             return Ok(None);
-        }
-        let (mut rs, mut ts, mut ns) = (
-            Vector::<Mat>::new(),
-            Vector::<Mat>::new(),
-            Vector::<Mat>::new(),
-        );
-        let count =
-            calib3d::decompose_homography_mat(&g, &self.identity_k, &mut rs, &mut ts, &mut ns)?;
-        if count == 1 {
-            let r = mat3(&rs.get(0)?)? * self.roll;
+        };
+        let motions = decompose::decompose(&g);
+        if let [only] = motions.as_slice() {
+            let r = only.r * self.roll;
             return Ok(Some((
                 self.pose(&r, &Vector3::zeros()),
                 HomographyCase::PureRotation,
             )));
         }
-        let mut visible = Vector::<i32>::new();
-        calib3d::filter_homography_decomp_by_visible_refpoints(
-            &rs,
-            &ns,
-            &points_2f(&self.goal_rolled),
-            &points_2f(&current),
-            &mut visible,
-            &no_array(),
-        )?;
         let mut best: Option<(f64, usize)> = None;
-        for i in visible.iter() {
-            let n = vec3(&ns.get(i as usize)?)?;
-            let score = n.dot(&self.n_star_rolled);
+        for i in decompose::visible(&motions, &self.goal_rolled, &current) {
+            let score = motions[i].n.dot(&self.n_star_rolled);
             if score.is_finite() && best.is_none_or(|(s, _)| score > s) {
-                best = Some((score, i as usize));
+                best = Some((score, i));
             }
         }
         let Some((_, i)) = best else {
             return Ok(None);
         };
-        let r = mat3(&rs.get(i)?)? * self.roll;
-        let t = vec3(&ts.get(i)?)?;
-        Ok(Some((self.pose(&r, &t), HomographyCase::Decomposed)))
+        let r = motions[i].r * self.roll;
+        Ok(Some((self.pose(&r, &motions[i].t), HomographyCase::Decomposed)))
     }
 
     /// Robot pose from R = R_1to2 and t/d* (docs/control.md §5.4): the current camera centre in
@@ -146,15 +121,7 @@ impl HomographySolver {
     }
 }
 
-fn points_2d(pts: &[[f64; 2]]) -> Vector<Point2d> {
-    pts.iter().map(|p| Point2d::new(p[0], p[1])).collect()
-}
-
-fn points_2f(pts: &[[f64; 2]]) -> Vector<Point2f> {
-    pts.iter()
-        .map(|p| Point2f::new(p[0] as f32, p[1] as f32))
-        .collect()
-}
+pub mod decompose;
 
 #[cfg(test)]
 mod tests;

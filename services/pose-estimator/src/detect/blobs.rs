@@ -59,15 +59,34 @@ impl<'a> GrayImage<'a> {
     pub fn background_dn(&self, region: &Rect) -> (f64, f64) {
         let area = (region.width as usize * region.height as usize).max(1);
         let step = ((area as f64 / 20_000.0).sqrt().floor() as usize).max(1);
-        let mut hist = [0u32; 256];
-        let mut n = 0u32;
+        // Four histograms, filled in turn, so consecutive increments do not wait on each
+        // other when neighbouring pixels share a value; summed afterwards.
+        let mut lanes = [[0u32; 256]; 4];
+        let (x0, x1) = (region.x as usize, (region.x + region.width) as usize);
         for y in (region.y as usize..(region.y + region.height) as usize).step_by(step) {
-            let row = &self.data[y * self.stride as usize..];
-            for x in (region.x as usize..(region.x + region.width) as usize).step_by(step) {
-                hist[row[x] as usize] += 1;
-                n += 1;
+            let start = y * self.stride as usize;
+            let row = &self.data[start + x0..start + x1];
+            if step == 1 {
+                let mut quads = row.chunks_exact(4);
+                for q in &mut quads {
+                    for (lane, &p) in lanes.iter_mut().zip(q) {
+                        lane[p as usize] += 1;
+                    }
+                }
+                for &p in quads.remainder() {
+                    lanes[0][p as usize] += 1;
+                }
+            } else {
+                for (k, &p) in row.iter().step_by(step).enumerate() {
+                    lanes[k & 3][p as usize] += 1;
+                }
             }
         }
+        let mut hist = [0u32; 256];
+        for (v, h) in hist.iter_mut().enumerate() {
+            *h = lanes.iter().map(|l| l[v]).sum();
+        }
+        let n: u32 = hist.iter().sum();
         let median = median_of_histogram(&hist, n);
         let mut deviations = [0u32; 256];
         for (value, &count) in hist.iter().enumerate() {
