@@ -4,7 +4,8 @@
 //! Model (docs/control.md §7): each source
 //! projects through the shared camera model (keepsight-geometry, with distortion) to a
 //! point-sampled Gaussian spot whose size and peak follow its distance ([`SpotModel`]);
-//! signal + background get Poisson shot noise and Gaussian read noise, then are rounded and
+//! signal + background get shot noise and Gaussian read noise (near spots with the exact
+//! mean and variance of Poisson + Gaussian, see [`crate::noise`]), then are rounded and
 //! clipped to 8 bits. Motion blur sums the spot over sub-poses along the unicycle's motion
 //! during the exposure. Only windows around spots are computed; the rest of the frame is a
 //! background fill from a precomputed table ([`BackgroundTable`]). Every frame's noise is
@@ -12,14 +13,14 @@
 
 use crate::error::CameraError;
 use crate::image::check_gray_buffer;
-use crate::noise::{BackgroundTable, PixelNoise};
+use crate::noise::{BackgroundTable, FastNoise, NormalStream, PixelNoise};
 use crate::spot::{Spot, SpotModel};
 use keepsight_config::{Config, SyntheticCameraConfig};
 use keepsight_geometry::unicycle::exact_arc;
 use keepsight_geometry::{CameraIntrinsics, CameraPose, LED_COUNT, Landmark};
 use keepsight_msgs::{FrameHeader, PixelFormat, PlantState, Pose2};
 use nalgebra::Point3;
-use rand::SeedableRng;
+use rand::{Rng, SeedableRng};
 use rand::rngs::StdRng;
 
 /// Velocities of the robot during the exposure (for motion blur), robot frame.
@@ -113,7 +114,7 @@ pub struct SyntheticCamera {
     landmark: Landmark,
     settings: SyntheticCameraConfig,
     spot_model: SpotModel,
-    noise: PixelNoise,
+    noise: FastNoise,
     background: BackgroundTable,
     seed: u64,
     hidden: [bool; LED_COUNT],
@@ -141,15 +142,15 @@ impl SyntheticCamera {
         settings: SyntheticCameraConfig,
         seed: u64,
     ) -> Self {
-        let noise = PixelNoise::new(&settings);
         let mut table_rng = StdRng::seed_from_u64(mix_seed(seed, u64::MAX));
         let background = BackgroundTable::new(
             intrinsics.width_px,
             intrinsics.height_px,
             settings.background_dn,
-            &noise,
+            &PixelNoise::new(&settings),
             &mut table_rng,
         );
+        let noise = FastNoise::new(&settings, &mut table_rng);
         let mut hidden = [false; LED_COUNT];
         for &i in &settings.hidden_leds {
             if let Some(h) = hidden.get_mut(i as usize) {
@@ -204,6 +205,7 @@ impl SyntheticCamera {
         check_gray_buffer(dst.len(), w, h, stride_bytes)?;
         let mut rng = StdRng::seed_from_u64(mix_seed(self.seed, request.seq));
         self.background.fill(dst, w, h, stride_bytes, &mut rng);
+        let mut stream = NormalStream::new(rng.random());
 
         let sub_poses = self.exposure_sub_poses(request);
         let mut spots = std::mem::take(&mut self.spots);
@@ -212,7 +214,7 @@ impl SyntheticCamera {
         let distractors_in_image = self.distractor_spots(&sub_poses, &mut spots);
 
         for (window, members) in self.merged_windows(&spots) {
-            self.draw_window(&window, &members, &spots, dst, stride_bytes, &mut rng);
+            self.draw_window(&window, &members, &spots, dst, stride_bytes, &mut stream);
         }
         self.spots = spots;
 
@@ -390,7 +392,7 @@ impl SyntheticCamera {
         spots: &[Spot],
         dst: &mut [u8],
         stride_bytes: u32,
-        rng: &mut StdRng,
+        stream: &mut NormalStream,
     ) {
         let (ww, wh) = (window.x1 - window.x0, window.y1 - window.y0);
         self.mean_dn.clear();
@@ -416,9 +418,7 @@ impl SyntheticCamera {
         }
         for (i, row) in self.mean_dn.chunks_exact(ww).enumerate() {
             let start = (window.y0 + i) * stride_bytes as usize + window.x0;
-            for (px, &mean) in dst[start..start + ww].iter_mut().zip(row) {
-                *px = self.noise.sample(mean, rng);
-            }
+            self.noise.fill(row, &mut dst[start..start + ww], stream);
         }
     }
 }
