@@ -7,8 +7,9 @@ use crate::model::{Measurement, Params, Part};
 use keepsight_camera::{FrameRequest, RobotMotion};
 use keepsight_config::Config;
 use keepsight_engine::{Engine, Message};
-use keepsight_msgs::FrameHeader;
+use keepsight_msgs::{FrameHeader, PlantState};
 use keepsight_pose_estimator::PoseInput;
+use keepsight_pose_estimator::eval::PoseError;
 use keepsight_report::stats::NsHistogram;
 use std::ops::ControlFlow;
 use std::time::Instant;
@@ -36,6 +37,14 @@ pub struct ComputeTimes {
     pub clock_read: NsHistogram,
     /// Frames whose pose was valid.
     pub valid_poses: u64,
+    /// The plain OpenCV pipeline ([`crate::baseline`]) on the same frames.
+    pub opencv_baseline: NsHistogram,
+    /// Pose errors of keepsight's estimator on the timed frames (valid poses).
+    pub keepsight_errors: Vec<PoseError>,
+    /// Pose errors of the OpenCV pipeline on the same frames (poses it found).
+    pub baseline_errors: Vec<PoseError>,
+    /// Frames the comparison ran on.
+    pub compared_frames: u64,
 }
 
 /// Times the engine's steps from the instants its messages come out: state k to frame k is
@@ -47,6 +56,9 @@ struct StepTimer<'a> {
     last: Instant,
     plant_steps: u64,
     last_header: Option<FrameHeader>,
+    last_state: Option<PlantState>,
+    /// The timed frames' render requests, for the baseline to see the same frames.
+    requests: Vec<FrameRequest>,
 }
 
 impl StepTimer<'_> {
@@ -58,6 +70,7 @@ impl StepTimer<'_> {
                 if s.seq >= self.frames {
                     return ControlFlow::Break(());
                 }
+                self.last_state = Some(*s);
                 if let Some(per_step_ns) = elapsed_ns.checked_div(self.plant_steps) {
                     self.t.plant_step.record_ns(per_step_ns);
                 }
@@ -66,6 +79,10 @@ impl StepTimer<'_> {
             Message::Frame(h) => {
                 self.t.render_frame.record_ns(elapsed_ns);
                 self.last_header = Some(*h);
+                if let Some(state) = &self.last_state {
+                    self.requests
+                        .push(FrameRequest::of_state(state, h.seq, h.capture_time_ns));
+                }
             }
             Message::Pose(p) => {
                 self.t.detect_and_pose.record_ns(elapsed_ns);
@@ -73,6 +90,11 @@ impl StepTimer<'_> {
                     .detect_and_pose_first_frame_ns
                     .get_or_insert(elapsed_ns);
                 self.t.valid_poses += u64::from(p.valid);
+                if p.valid && p.truth_valid {
+                    self.t
+                        .keepsight_errors
+                        .push(PoseError::of(&p.pose, &p.truth));
+                }
             }
             Message::Command(_) => self.t.controller_step.record_ns(elapsed_ns),
             Message::PlantStep(_) => {
@@ -98,6 +120,9 @@ pub enum ComputeError {
     /// The camera could not render the timed frames.
     #[error("rendering a timed frame")]
     Render(#[from] keepsight_camera::CameraError),
+    /// The OpenCV baseline could not be set up or failed.
+    #[error("the opencv-baseline pipeline")]
+    Baseline(#[from] keepsight_pose_estimator::EstimatorError),
 }
 
 /// Runs `frames` frames of `config`'s scenario in process (the engine: the services' own
@@ -116,13 +141,17 @@ pub fn measure(config: &Config, frames: u64) -> Result<ComputeTimes, ComputeErro
         last: Instant::now(),
         plant_steps: 0,
         last_header: None,
+        last_state: None,
+        requests: Vec::new(),
     };
     engine.run(&mut |m: Message<'_>| timer.on_message(m))?;
     let mut last_header = timer.last_header;
+    let requests = std::mem::take(&mut timer.requests);
     let mut pixels = engine.last_frame().to_vec();
     let state = engine.plant().state();
     let (camera, estimator) = engine.nodes_mut();
     let camera = camera.ok_or(ComputeError::NoCamera)?;
+    compare_with_baseline(&config, &mut t, camera, &requests, w)?;
     // After idling one camera period: the service's situation at 30 fps.
     let period = std::time::Duration::from_nanos(period_ns);
     for k in 0..(frames / 10).max(10) {
@@ -168,6 +197,33 @@ pub fn measure(config: &Config, frames: u64) -> Result<ComputeTimes, ComputeErro
     Ok(t)
 }
 
+/// Renders the timed frames again (the camera is deterministic per frame) and runs the
+/// OpenCV pipeline on each, timing it and recording its pose errors.
+fn compare_with_baseline(
+    config: &Config,
+    t: &mut ComputeTimes,
+    camera: &mut keepsight_camera::SyntheticCamera,
+    requests: &[FrameRequest],
+    stride_px: u32,
+) -> Result<(), ComputeError> {
+    let baseline = crate::baseline::OpenCvBaseline::new(config)?;
+    let mut pixels = Vec::new();
+    pixels.resize(stride_px as usize * config.camera.height_px as usize, 0);
+    for request in requests {
+        camera.render_into(request, &mut pixels, stride_px)?;
+        let t0 = Instant::now();
+        let pose = baseline
+            .estimate(std::hint::black_box(&pixels), stride_px as usize)
+            .map_err(keepsight_pose_estimator::EstimatorError::from)?;
+        t.opencv_baseline.record_ns(t0.elapsed().as_nanos() as u64);
+        if let Some(pose) = pose {
+            t.baseline_errors.push(PoseError::of(&pose, &request.pose));
+        }
+        t.compared_frames += 1;
+    }
+    Ok(())
+}
+
 /// The compute measurements.
 pub fn measurements(t: &ComputeTimes, image: &str) -> Vec<Measurement> {
     let params = |op: &str| Params {
@@ -175,7 +231,7 @@ pub fn measurements(t: &ComputeTimes, image: &str) -> Vec<Measurement> {
         image: Some(image.to_owned()),
         ..Params::default()
     };
-    let ops: [(&str, &NsHistogram, &str); 7] = [
+    let ops: [(&str, &NsHistogram, &str); 8] = [
         (
             "render_frame",
             &t.render_frame,
@@ -211,6 +267,11 @@ pub fn measurements(t: &ComputeTimes, image: &str) -> Vec<Measurement> {
             &t.clock_read,
             "one CLOCK_MONOTONIC read (mean over 1,000): the cost of a stamp",
         ),
+        (
+            crate::versus::BASELINE_OP,
+            &t.opencv_baseline,
+            "plain OpenCV pipeline on the same frames: threshold, connectedComponentsWithStats, centroids, findHomography, decomposeHomographyMat",
+        ),
     ];
     let mut v: Vec<Measurement> = ops
         .into_iter()
@@ -237,6 +298,7 @@ pub fn measurements(t: &ComputeTimes, image: &str) -> Vec<Measurement> {
             first_ns as f64,
         ));
     }
+    v.extend(crate::versus::accuracy_measurements(t, image));
     v
 }
 
@@ -254,7 +316,12 @@ mod tests {
         assert_eq!(t.detect_and_pose_full_search.count(), 10);
         assert_eq!(t.detect_and_pose_after_idle.count(), 10);
         let m = measurements(&t, "640x480");
-        assert_eq!(m.len(), ids::COMPUTE_OPS.len() + 1);
+        assert_eq!(t.opencv_baseline.count(), 5);
+        assert!(!t.keepsight_errors.is_empty() && !t.baseline_errors.is_empty());
+        assert_eq!(
+            m.len(),
+            ids::COMPUTE_OPS.len() + 1 + crate::versus::ACCURACY_IDS.len()
+        );
         assert!(m.iter().all(|x| x.is_complete()));
     }
 }

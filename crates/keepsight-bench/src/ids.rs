@@ -22,7 +22,7 @@ pub const FRAME_COUNTERS: [&str; 3] = [
 ];
 
 /// Compute operations (distributions, unit `ns`).
-pub const COMPUTE_OPS: [&str; 7] = [
+pub const COMPUTE_OPS: [&str; 8] = [
     "render_frame",
     "detect_and_pose",
     "detect_and_pose_after_idle",
@@ -30,6 +30,7 @@ pub const COMPUTE_OPS: [&str; 7] = [
     "controller_step",
     "plant_step",
     "clock_read",
+    "opencv-baseline",
 ];
 
 /// `transport/<transport>/<wake>/<bytes>/latency`: one-way latency, ns.

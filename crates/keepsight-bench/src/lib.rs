@@ -20,6 +20,7 @@
 //! runs the `keepsight` binary as a subprocess (`keepsight run`), so the bench does not depend
 //! on the supervisor crate.
 
+pub mod baseline;
 pub mod compute;
 pub mod ids;
 pub mod loaded;
@@ -34,6 +35,7 @@ pub mod svg;
 pub mod sysload;
 pub mod targets;
 pub mod transport;
+pub mod versus;
 
 use keepsight_tuning::affinity;
 use keepsight_tuning::cpu_latency::{self, CpuLatencyLimit};

@@ -25,7 +25,11 @@ struct BenchArgs {
     #[arg(long, value_name = "SECONDS", default_value_t = 0.0)]
     wait_quiet: f64,
     /// Run only these parts (comma-separated: transport, pipeline, compute).
-    #[arg(long, value_name = "LIST", default_value = "transport,pipeline,compute")]
+    #[arg(
+        long,
+        value_name = "LIST",
+        default_value = "transport,pipeline,compute"
+    )]
     parts: String,
 }
 

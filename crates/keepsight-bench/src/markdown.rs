@@ -346,6 +346,7 @@ fn compute(s: &mut String, b: &BenchFile) {
             us(first)
         );
     }
+    crate::versus::markdown(s, b);
     let _ = writeln!(s);
 }
 

@@ -94,6 +94,8 @@ pub fn evaluate(b: &BenchFile) -> Vec<Target> {
         "<=",
         crate::recorded::MAX_P99_RATIO,
     ));
+    v.extend(crate::versus::targets(b));
+    v.extend(crate::versus::time_targets(b));
     v
 }
 

@@ -84,7 +84,11 @@ impl FastNoise {
 
     /// One 8-bit sample of a pixel whose expected value is `mean_dn`, with the deviate `z`.
     pub fn sample(&self, mean_dn: f64, z: f32) -> u8 {
-        let shot = if self.shot_noise { mean_dn.max(0.0) } else { 0.0 };
+        let shot = if self.shot_noise {
+            mean_dn.max(0.0)
+        } else {
+            0.0
+        };
         let sd = (shot + self.read_var_dn2).sqrt();
         (mean_dn + sd * f64::from(z)).round().clamp(0.0, 255.0) as u8
     }

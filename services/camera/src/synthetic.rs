@@ -20,8 +20,8 @@ use keepsight_geometry::unicycle::exact_arc;
 use keepsight_geometry::{CameraIntrinsics, CameraPose, LED_COUNT, Landmark};
 use keepsight_msgs::{FrameHeader, PixelFormat, PlantState, Pose2};
 use nalgebra::Point3;
-use rand::{Rng, SeedableRng};
 use rand::rngs::StdRng;
+use rand::{Rng, SeedableRng};
 
 /// Velocities of the robot during the exposure (for motion blur), robot frame.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]

@@ -108,7 +108,10 @@ impl HomographySolver {
             return Ok(None);
         };
         let r = motions[i].r * self.roll;
-        Ok(Some((self.pose(&r, &motions[i].t), HomographyCase::Decomposed)))
+        Ok(Some((
+            self.pose(&r, &motions[i].t),
+            HomographyCase::Decomposed,
+        )))
     }
 
     /// Robot pose from R = R_1to2 and t/d* (docs/control.md §5.4): the current camera centre in

@@ -201,8 +201,7 @@ impl BlobFinder {
         let (background_dn, noise_dn) = image.background_dn(&region);
         self.found.clear();
         let bright = bright_from(background_dn + self.params.threshold_dn);
-        self.components
-            .find(image, region, bright, &mut self.found);
+        self.components.find(image, region, bright, &mut self.found);
         let margin = self.params.border_margin_px;
         for c in &self.found {
             let (area, bbox) = (c.area_px, c.bbox);

@@ -108,8 +108,7 @@ mod tests {
         imgproc::threshold(&weights, &mut positive, 0.0, 0.0, imgproc::THRESH_TOZERO).unwrap();
         let mp = imgproc::moments(&positive, false).unwrap();
         let mut max_dn = 0.0;
-        opencv::core::min_max_loc(&roi, None, Some(&mut max_dn), None, None, &no_array())
-            .unwrap();
+        opencv::core::min_max_loc(&roi, None, Some(&mut max_dn), None, None, &no_array()).unwrap();
 
         let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * b.abs().max(1.0);
         assert!(close(ours.m00, m.m00) && close(ours.m10, m.m10) && close(ours.m01, m.m01));

@@ -38,10 +38,26 @@ pub fn homography_of_four(from: &[[f64; 2]; 4], to: &[[f64; 2]; 4]) -> Option<Ma
     for (i, (p, q)) in from.iter().zip(to).enumerate() {
         let ([x, y], [u, v]) = (*p, *q);
         let (r0, r1) = (2 * i, 2 * i + 1);
-        a.fixed_view_mut::<1, 8>(r0, 0)
-            .copy_from_slice(&[x, y, 1.0, 0.0, 0.0, 0.0, -u * x, -u * y]);
-        a.fixed_view_mut::<1, 8>(r1, 0)
-            .copy_from_slice(&[0.0, 0.0, 0.0, x, y, 1.0, -v * x, -v * y]);
+        a.fixed_view_mut::<1, 8>(r0, 0).copy_from_slice(&[
+            x,
+            y,
+            1.0,
+            0.0,
+            0.0,
+            0.0,
+            -u * x,
+            -u * y,
+        ]);
+        a.fixed_view_mut::<1, 8>(r1, 0).copy_from_slice(&[
+            0.0,
+            0.0,
+            0.0,
+            x,
+            y,
+            1.0,
+            -v * x,
+            -v * y,
+        ]);
         b[r0] = u;
         b[r1] = v;
     }

@@ -7,7 +7,9 @@ use opencv::prelude::*;
 fn test_image(w: usize, h: usize, seed: u64) -> Vec<u8> {
     let mut s = seed;
     let mut next = || {
-        s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         (s >> 33) as u32
     };
     let mut img: Vec<u8> = (0..w * h).map(|_| (next() % 30) as u8).collect();

@@ -25,7 +25,11 @@ fn cases() -> Vec<(Matrix3<f64>, f64)> {
 }
 
 fn opencv_decompose(h: &Matrix3<f64>) -> Vec<Motion> {
-    let (mut rs, mut ts, mut ns) = (Vector::<Mat>::new(), Vector::<Mat>::new(), Vector::<Mat>::new());
+    let (mut rs, mut ts, mut ns) = (
+        Vector::<Mat>::new(),
+        Vector::<Mat>::new(),
+        Vector::<Mat>::new(),
+    );
     let k = Mat::eye(3, 3, CV_64F).unwrap().to_mat().unwrap();
     let n = calib3d::decompose_homography_mat(&mat_of(h).unwrap(), &k, &mut rs, &mut ts, &mut ns)
         .unwrap();
@@ -96,10 +100,19 @@ fn visibility_filter_matches_opencv() {
         let (mut rs, mut ns) = (Vector::<Mat>::new(), Vector::<Mat>::new());
         for m in &motions {
             rs.push(mat_of(&m.r).unwrap());
-            ns.push(Mat::from_slice(&[m.n.x, m.n.y, m.n.z]).unwrap().reshape(1, 3).unwrap().try_clone().unwrap());
+            ns.push(
+                Mat::from_slice(&[m.n.x, m.n.y, m.n.z])
+                    .unwrap()
+                    .reshape(1, 3)
+                    .unwrap()
+                    .try_clone()
+                    .unwrap(),
+            );
         }
         let f = |p: &[[f64; 2]]| -> Vector<Point2f> {
-            p.iter().map(|q| Point2f::new(q[0] as f32, q[1] as f32)).collect()
+            p.iter()
+                .map(|q| Point2f::new(q[0] as f32, q[1] as f32))
+                .collect()
         };
         let mut kept = Vector::<i32>::new();
         calib3d::filter_homography_decomp_by_visible_refpoints(
