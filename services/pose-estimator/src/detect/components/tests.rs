@@ -129,3 +129,35 @@ fn long_rows_skip_dark_chunks_but_find_every_run() {
     scan_row(&row, 50, |a, b| runs.push((a, b)));
     assert_eq!(runs, [(0, 1), (31, 34), (63, 65), (99, 100)]);
 }
+
+#[test]
+fn diagonal_touches_and_u_shapes_join_and_a_dark_gap_splits() {
+    // 0: U shape (two bars joined at the bottom: labels merge late); 1: diagonal pair;
+    // 2: two blocks one dark column apart.
+    let rows = [
+        "#.#...#.......##.##",
+        "#.#....#......##.##",
+        "###...........##.##",
+    ];
+    let (w, h) = (rows[0].len(), rows.len());
+    let img: Vec<u8> = rows
+        .iter()
+        .flat_map(|r| r.bytes().map(|c| if c == b'#' { 200 } else { 10 }))
+        .collect();
+    let view = GrayImage::new(&img, w as u32, h as u32, w as u32).unwrap();
+    let mut out = Vec::new();
+    ComponentFinder::default().find(&view, Rect::new(0, 0, w as i32, h as i32), 100, &mut out);
+    let c = |area, x, y, bw, bh| Component {
+        area_px: area,
+        bbox: Rect::new(x, y, bw, bh),
+    };
+    assert_eq!(
+        out,
+        [
+            c(7, 0, 0, 3, 3),
+            c(2, 6, 0, 2, 2),
+            c(6, 14, 0, 2, 3),
+            c(6, 17, 0, 2, 3)
+        ]
+    );
+}
