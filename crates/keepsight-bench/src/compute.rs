@@ -207,8 +207,7 @@ fn compare_with_baseline(
     stride_px: u32,
 ) -> Result<(), ComputeError> {
     let baseline = crate::baseline::OpenCvBaseline::new(config)?;
-    let mut pixels = Vec::new();
-    pixels.resize(stride_px as usize * config.camera.height_px as usize, 0);
+    let mut pixels = vec![0; stride_px as usize * config.camera.height_px as usize];
     for request in requests {
         camera.render_into(request, &mut pixels, stride_px)?;
         let t0 = Instant::now();

@@ -83,7 +83,7 @@ pub fn decompose(h: &Matrix3<f64>) -> Vec<Motion> {
     let sv = h.singular_values();
     let mut sorted = [sv[0], sv[1], sv[2]];
     sorted.sort_by(|a, b| b.total_cmp(a));
-    if !(sorted[1] > 0.0) {
+    if sorted[1].is_nan() || sorted[1] <= 0.0 {
         return Vec::new();
     }
     let hn = h / sorted[1];
