@@ -55,10 +55,10 @@ impl<'a> GrayImage<'a> {
 
     /// Background level and noise of `region`: the median of its pixels and 1.4826 x their
     /// median absolute deviation (the standard deviation for Gaussian noise), sampled on a
-    /// grid of about 20 000 points.
+    /// grid of at most [`MAX_BACKGROUND_SAMPLES`] points.
     pub fn background_dn(&self, region: &Rect) -> (f64, f64) {
         let area = (region.width as usize * region.height as usize).max(1);
-        let step = ((area as f64 / 20_000.0).sqrt().floor() as usize).max(1);
+        let step = ((area as f64 / MAX_BACKGROUND_SAMPLES).sqrt().ceil() as usize).max(1);
         // Four histograms, filled in turn, so consecutive increments do not wait on each
         // other when neighbouring pixels share a value; summed afterwards.
         let mut lanes = [[0u32; 256]; 4];
@@ -97,6 +97,10 @@ impl<'a> GrayImage<'a> {
         (median as f64, 1.4826 * mad)
     }
 }
+
+/// Most pixels sampled for a region's background level and noise (a tracked region spans
+/// up to ~60 000 pixels near the goal; the median of 20 000 is as good to the integer level).
+pub const MAX_BACKGROUND_SAMPLES: f64 = 20_000.0;
 
 fn median_of_histogram(hist: &[u32; 256], n: u32) -> usize {
     let mut acc = 0;
