@@ -14,8 +14,8 @@ use keepsight_geometry::CameraPose;
 use keepsight_msgs::Pose2;
 use keepsight_pose_estimator::GoalFeatures;
 use keepsight_pose_estimator::camera_model::{CvCamera, mat3, vec3};
-use keepsight_pose_estimator::planar::robot_pose_of_camera;
-use nalgebra::{Matrix3, Vector3};
+use keepsight_pose_estimator::homography::robot_pose_of_motion;
+use nalgebra::Vector3;
 use opencv::calib3d;
 use opencv::core::{CV_32S, Mat, Point2d, Vector, no_array};
 use opencv::imgproc;
@@ -141,16 +141,12 @@ impl OpenCvBaseline {
         };
         let r = mat3(&rs.get(i)?)?;
         let t = vec3(&ts.get(i)?)?;
-        Ok(Some(self.pose(&r, &t)))
-    }
-
-    /// Robot pose from R = R_goal→current and t / d*: the current camera centre in the goal
-    /// camera frame is -Rᵀ t d*, its rotation R_cw* Rᵀ.
-    fn pose(&self, r: &Matrix3<f64>, t_over_d: &Vector3<f64>) -> Pose2 {
-        let p_goal_cam = -(r.transpose() * (t_over_d * self.d_star_m));
-        let r_cw_star = self.goal_camera.r_cw.matrix();
-        let centre_w = self.goal_camera.centre_w.coords + r_cw_star * p_goal_cam;
-        robot_pose_of_camera(&(r_cw_star * r.transpose()), &centre_w)
+        Ok(Some(robot_pose_of_motion(
+            &self.goal_camera,
+            self.d_star_m,
+            &r,
+            &t,
+        )))
     }
 }
 

@@ -14,7 +14,7 @@ const HOPS: [&str; 6] = [
     "capture_to_command",
     "command_to_applied",
 ];
-const COMPUTE_OPS: [&str; 7] = [
+const COMPUTE_OPS: [&str; 8] = [
     "render_frame",
     "detect_and_pose",
     "detect_and_pose_after_idle",
@@ -22,6 +22,7 @@ const COMPUTE_OPS: [&str; 7] = [
     "controller_step",
     "plant_step",
     "clock_read",
+    "opencv-baseline",
 ];
 
 /// The `keepsight` binary next to `keepsight-bench` (the user's command is `keepsight bench`),
@@ -190,11 +191,25 @@ fn quick_bench_writes_complete_valid_outputs() {
     for op in COMPUTE_OPS {
         assert_distribution(measurement(ms, &format!("compute/{op}")), "ns");
     }
+    // Both pipelines' accuracy on the same frames.
+    for op in ["detect_and_pose", "opencv-baseline"] {
+        for (name, unit) in [
+            ("valid_poses", "frames"),
+            ("position_error_median_mm", "mm"),
+            ("position_error_p95_mm", "mm"),
+            ("heading_error_median_deg", "deg"),
+        ] {
+            let m = measurement(ms, &format!("compute/{op}/{name}"));
+            assert_eq!(m["unit"], unit, "{m}");
+            assert!(m["value"].as_f64().is_some_and(|v| v >= 0.0), "{m}");
+        }
+    }
     let targets = b["targets"].as_array().unwrap();
     // Per wake-up mode: flat in size, and the speedup at 900 KB and 2.7 MB; then end to end
-    // per 30 fps pipeline run, and the recording overhead.
+    // per 30 fps pipeline run, and the recording overhead; the compute part's three against
+    // opencv-baseline and five per-operation times.
     let pipeline_targets = 2 + usize::from(cpu_poll) + usize::from(rt);
-    assert_eq!(targets.len(), 3 * wakes.len() + pipeline_targets);
+    assert_eq!(targets.len(), 3 * wakes.len() + pipeline_targets + 3 + 5);
     for t in targets {
         assert!(t["measured"].as_f64().is_some(), "target measured: {t}");
         assert!(t["met"].is_boolean(), "{t}");
@@ -216,6 +231,8 @@ fn quick_bench_writes_complete_valid_outputs() {
         "## Pipeline",
         "## Compute",
         "## Targets",
+        "Accuracy on the same frames",
+        "| opencv-baseline |",
         "iceoryx2",
     ] {
         assert!(md.contains(heading), "BENCH.md lacks {heading}");

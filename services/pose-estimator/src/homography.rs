@@ -114,14 +114,24 @@ impl HomographySolver {
         )))
     }
 
-    /// Robot pose from R = R_1to2 and t/d* (docs/control.md §5.4): the current camera centre in
-    /// the goal camera frame is p = -Rᵀ (d* t̂), and R_cw = R_cw* Rᵀ.
     fn pose(&self, r: &Matrix3<f64>, t_over_d: &Vector3<f64>) -> Pose2 {
-        let p_goal_cam = -(r.transpose() * (t_over_d * self.d_star_m));
-        let r_cw_star = self.goal_camera.r_cw.matrix();
-        let centre_w = self.goal_camera.centre_w.coords + r_cw_star * p_goal_cam;
-        robot_pose_of_camera(&(r_cw_star * r.transpose()), &centre_w)
+        robot_pose_of_motion(&self.goal_camera, self.d_star_m, r, t_over_d)
     }
+}
+
+/// Robot pose from the goal camera's pose, d* and a decomposed motion R = R_1to2, t/d*
+/// (docs/control.md §5.4): the current camera centre in the goal camera frame is
+/// p = -Rᵀ (d* t̂), and R_cw = R_cw* Rᵀ.
+pub fn robot_pose_of_motion(
+    goal_camera: &CameraPose,
+    d_star_m: f64,
+    r: &Matrix3<f64>,
+    t_over_d: &Vector3<f64>,
+) -> Pose2 {
+    let p_goal_cam = -(r.transpose() * (t_over_d * d_star_m));
+    let r_cw_star = goal_camera.r_cw.matrix();
+    let centre_w = goal_camera.centre_w.coords + r_cw_star * p_goal_cam;
+    robot_pose_of_camera(&(r_cw_star * r.transpose()), &centre_w)
 }
 
 pub mod decompose;
