@@ -19,11 +19,12 @@ fn run(cmd: &mut Command) -> String {
     String::from_utf8_lossy(&out.stdout).into_owned()
 }
 
-const BINARIES: [&str; 10] = [
+const BINARIES: [&str; 11] = [
     "keepsight",
     "keepsight-bench",
     "keepsight-bench-peer",
     "keepsight-camera",
+    "keepsight-camera-video",
     "keepsight-controller",
     "keepsight-ipc-probe",
     "keepsight-motor-driver",

@@ -213,6 +213,31 @@ struct ServiceCli {
     service: ServiceArgs,
 }
 
+/// The config a service's command line names, if it parses and loads (`None` otherwise:
+/// [`service_main`] then reports the problem). For a `main` that must choose its binary
+/// before it starts (see [`exec_sibling`]).
+pub fn peek_config() -> Option<Config> {
+    use clap::Parser;
+    let cli = ServiceCli::try_parse().ok()?;
+    keepsight_config::load(&cli.service.config, &cli.service.overrides).ok()
+}
+
+/// Replaces this process with its sibling `binary` (found by [`locate_binary`]), same
+/// arguments and environment, same pid (so the supervisor's view of the service does not
+/// change); returns only when that fails. Call it before joining the run's namespace.
+pub fn exec_sibling(binary: &str) -> std::io::Error {
+    use std::os::unix::process::CommandExt;
+    let Some(program) = locate_binary(binary) else {
+        return std::io::Error::new(
+            std::io::ErrorKind::NotFound,
+            format!("no executable `{binary}` next to this one or on PATH"),
+        );
+    };
+    std::process::Command::new(program)
+        .args(std::env::args_os().skip(1))
+        .exec()
+}
+
 /// The whole `main` of a service: parses [`ServiceArgs`] (help names `binary` and
 /// `about`), loads the config, joins the namespace as node `node_name`, runs `run` and turns
 /// its outcome into one line on stderr and the exit code (0, 1, or 2 for bad input).

@@ -109,6 +109,10 @@ pub enum CameraError {
         /// What is wrong.
         reason: String,
     },
+    /// This camera binary does not serve the configured backend (`keepsight-camera` serves
+    /// only the synthetic one and hands the others to `keepsight-camera-video`).
+    #[error("{0}")]
+    Unsupported(String),
     /// An OpenCV call failed.
     #[error("OpenCV: {0}")]
     OpenCv(#[from] opencv::Error),

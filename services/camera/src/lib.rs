@@ -13,6 +13,7 @@ pub mod file;
 pub mod image;
 pub mod noise;
 pub mod record;
+pub mod service;
 pub mod source;
 pub mod spot;
 pub mod synthetic;

@@ -1,239 +1,34 @@
-//! `keepsight-camera`: publishes `camera/frame` zero-copy from a [`FrameSource`] (the
-//! backend `camera.backend` names: synthetic, V4L2 device or video file). One loop: it asks
-//! the source for the next frame, straight into the loaned shared-memory frame, whenever the
-//! source's [`FrameTrigger`] says:
-//!
-//! - synthetic, lockstep: one frame per published state (frame seq = state seq, capture
-//!   time = plant time); realtime: one frame per camera period on the wall clock, from the
-//!   newest state.
-//! - device: as fast as the device delivers.
-//! - file: at its own rate, or as fast as the estimator consumes it; exits 0 at the end.
-//!
-//! `publish_time_ns` is always CLOCK_MONOTONIC, so per-hop latency is measurable in both
-//! timing modes.
+//! `keepsight-camera`: the camera service with the synthetic source only ([`serve`]); for a
+//! device or a video file it replaces itself with `keepsight-camera-video`, which has every
+//! backend, so a synthetic run never loads OpenCV's video I/O.
 
-use keepsight_camera::{FrameInput, FrameSource, FrameTrigger, open_frame_source};
-use keepsight_config::CameraBackend;
-use keepsight_ipc::{FramePublisher, Subscriber, WaitInput, Wake, monotonic_ns, try_run_wait_loop};
-use keepsight_msgs::{FrameHeader, PlantState, PoseEstimate, topics};
-use keepsight_runtime::{Failure, ServiceContext};
-use std::ops::ControlFlow;
+use keepsight_camera::service::{VIDEO_BINARY, serve};
+use keepsight_camera::{CameraError, FrameSource, SyntheticCamera};
+use keepsight_config::{CameraBackend, Config};
 use std::process::ExitCode;
-use std::time::{Duration, Instant};
 
 fn main() -> ExitCode {
+    let video = keepsight_runtime::peek_config()
+        .is_some_and(|c| c.camera.backend != CameraBackend::Synthetic);
+    if video {
+        let e = keepsight_runtime::exec_sibling(VIDEO_BINARY);
+        eprintln!("keepsight-camera: cannot start {VIDEO_BINARY}: {e}");
+        return ExitCode::from(keepsight_runtime::EXIT_FAILURE);
+    }
     keepsight_runtime::service_main(
         "keepsight-camera",
         "camera",
         "Camera service: synthetic, V4L2 device or video file",
-        run,
+        |ctx| serve(ctx, open_synthetic),
     )
 }
 
-/// How long the file player waits for the pose of its previous frame before playing on.
-const CONSUMER_WAIT: Duration = Duration::from_secs(2);
-
-/// The publisher and the frame size.
-struct Output<'a> {
-    frames: &'a FramePublisher,
-    width_px: u32,
-    frame_bytes: usize,
-}
-
-impl Output<'_> {
-    /// Loans a frame, has the source fill it and publishes it; returns the frame's seq, or
-    /// `None` when the source had no frame (ended, or nothing to render from yet).
-    fn publish_next(
-        &self,
-        source: &mut dyn FrameSource,
-        input: FrameInput<'_>,
-    ) -> Result<Option<u64>, Failure> {
-        let mut loan = self.frames.loan(self.frame_bytes, source.fill_dn())?;
-        let Some(header) = source
-            .next_frame(input, loan.pixels_mut(), self.width_px)
-            .map_err(Failure::failed)?
-        else {
-            return Ok(None);
-        };
-        *loan.header_mut() = FrameHeader {
-            publish_time_ns: monotonic_ns(),
-            ..header
-        };
-        loan.send()?;
-        Ok(Some(header.seq))
+/// The synthetic source (the other backends are `keepsight-camera-video`'s).
+fn open_synthetic(config: &Config) -> Result<Box<dyn FrameSource>, CameraError> {
+    match config.camera.backend {
+        CameraBackend::Synthetic => Ok(Box::new(SyntheticCamera::new(config))),
+        other => Err(CameraError::Unsupported(format!(
+            "camera.backend {other:?} is served by {VIDEO_BINARY}"
+        ))),
     }
-}
-
-fn run(ctx: &ServiceContext) -> Result<(), Failure> {
-    // One OpenCV thread: the camera shares the cores with the rest of the pipeline.
-    opencv::core::set_num_threads(1).map_err(Failure::failed)?;
-    let cfg = &ctx.config;
-    let (w, h) = (cfg.camera.width_px, cfg.camera.height_px);
-    let frames = ctx
-        .participant
-        .frame_publisher(topics::CAMERA_FRAME, w as usize * h as usize)?;
-    let out = Output {
-        frames: &frames,
-        width_px: w,
-        frame_bytes: w as usize * h as usize,
-    };
-    let mut source = open_frame_source(cfg).map_err(Failure::bad_input)?;
-    let period = Duration::from_nanos(cfg.camera.period_ns());
-    let trigger = source.trigger(cfg.scenario.timing, period);
-    // Sources that render from a simulated pose read it: the plant simulator's state, or the
-    // motor emulator's true pose behind a motor driver (whose `plant/state` is odometry).
-    let pose_topic = if cfg.emulated() {
-        topics::SIM_TRUTH
-    } else {
-        topics::PLANT_STATE
-    };
-    let states: Option<Subscriber<PlantState>> = match cfg.camera.backend {
-        CameraBackend::Synthetic => Some(ctx.participant.subscriber(pose_topic)?),
-        CameraBackend::Device | CameraBackend::File => None,
-    };
-    let poses: Option<Subscriber<PoseEstimate>> = match trigger {
-        FrameTrigger::PoseOfPrevious => Some(ctx.participant.subscriber(topics::VISION_POSE)?),
-        _ => None,
-    };
-    tracing::info!(?trigger, "source opened");
-    ctx.mark_ready();
-    let source = source.as_mut();
-    let mut seq = 0u64;
-    let mut latest: Option<PlantState> = None;
-    match trigger {
-        FrameTrigger::EachPlantState => {
-            let states = states
-                .as_ref()
-                .ok_or_else(|| Failure::failed("no plant/state input"))?;
-            try_run_wait_loop(&[WaitInput::new((), states)], None, |wake| {
-                if wake == Wake::Data(()) {
-                    let mut result = Ok(None);
-                    states.drain(|s| {
-                        if result.is_ok() {
-                            let input = FrameInput {
-                                seq: s.seq,
-                                capture_time_ns: s.time_ns,
-                                state: Some(s),
-                            };
-                            result = out.publish_next(source, input);
-                        }
-                    })?;
-                    result?;
-                }
-                Ok::<_, Failure>(ControlFlow::Continue(()))
-            })?;
-        }
-        FrameTrigger::Period(period) => {
-            // A recording plays at once, its own rate kept against drift on the wall clock.
-            if states.is_none() {
-                let mut next = Instant::now();
-                loop {
-                    let input = FrameInput {
-                        seq,
-                        capture_time_ns: monotonic_ns(),
-                        state: None,
-                    };
-                    if out.publish_next(source, input)?.is_none() {
-                        break;
-                    }
-                    seq += 1;
-                    next += period;
-                    let wait = next.saturating_duration_since(Instant::now());
-                    // A sleep interrupted by a signal resumes (std retries EINTR); only a
-                    // stop signal ends the playback.
-                    std::thread::sleep(wait);
-                    if terminated(ctx) {
-                        break;
-                    }
-                }
-                tracing::info!(frames = seq, "source ended or stopped");
-                return Ok(());
-            }
-            try_run_wait_loop::<(), _>(&[], Some(period), |_| {
-                if let Some(states) = &states {
-                    states.drain(|s| latest = Some(*s))?;
-                    if latest.is_none() {
-                        return Ok(ControlFlow::Continue(()));
-                    }
-                }
-                let input = FrameInput {
-                    seq,
-                    capture_time_ns: monotonic_ns(),
-                    state: latest.as_ref(),
-                };
-                Ok::<_, Failure>(match out.publish_next(source, input)? {
-                    Some(_) => {
-                        seq += 1;
-                        ControlFlow::Continue(())
-                    }
-                    None => ControlFlow::Break(()),
-                })
-            })?;
-        }
-        FrameTrigger::Blocking => {
-            while !terminated(ctx) {
-                let input = FrameInput {
-                    seq,
-                    capture_time_ns: monotonic_ns(),
-                    state: None,
-                };
-                if out.publish_next(source, input)?.is_none() {
-                    break;
-                }
-                seq += 1;
-            }
-        }
-        FrameTrigger::PoseOfPrevious => {
-            let poses = poses
-                .as_ref()
-                .ok_or_else(|| Failure::failed("no vision/pose input"))?;
-            while !terminated(ctx) {
-                let input = FrameInput {
-                    seq,
-                    capture_time_ns: monotonic_ns(),
-                    state: None,
-                };
-                let Some(frame) = out.publish_next(source, input)? else {
-                    break;
-                };
-                seq += 1;
-                wait_for_pose(poses, frame)?;
-            }
-        }
-    }
-    tracing::info!(frames = seq, "source ended or stopped");
-    Ok(())
-}
-
-/// Whether SIGINT/SIGTERM arrived (checked between blocking reads).
-fn terminated(_ctx: &ServiceContext) -> bool {
-    keepsight_ipc::heartbeat::beat();
-    keepsight_ipc::signals::stop_requested()
-}
-
-/// Blocks until the pose of `frame` (or a later one) arrives, or [`CONSUMER_WAIT`] passes.
-fn wait_for_pose(poses: &Subscriber<PoseEstimate>, frame: u64) -> Result<(), Failure> {
-    let wait = [WaitInput::with_deadline((), poses, CONSUMER_WAIT)];
-    try_run_wait_loop(&wait, None, |wake| {
-        let mut consumed = false;
-        match wake {
-            Wake::Data(()) => {
-                poses.drain(|p| consumed |= p.frame_seq >= frame)?;
-            }
-            Wake::Deadline(()) => {
-                tracing::warn!(
-                    frame,
-                    "no pose for the frame within {CONSUMER_WAIT:?}; playing on"
-                );
-                consumed = true;
-            }
-            Wake::PublisherDied(()) | Wake::Tick => {}
-        }
-        Ok::<_, Failure>(if consumed {
-            ControlFlow::Break(())
-        } else {
-            ControlFlow::Continue(())
-        })
-    })?;
-    Ok(())
 }
