@@ -3,6 +3,7 @@
 
 use crate::error::LiveError;
 use crate::foxglove_live::LiveServer;
+use crate::procstat::{MemoryMeter, ServiceMemory};
 use crate::runinfo::{RunInfo, RunInfoWriter, ServiceInfo};
 use keepsight_ipc::{Credentials, RunNamespace};
 use std::net::SocketAddr;
@@ -12,6 +13,7 @@ use std::path::Path;
 pub struct RunHooks {
     info: Option<RunInfoWriter>,
     _live: Option<LiveServer>,
+    memory: MemoryMeter,
 }
 
 impl RunHooks {
@@ -37,13 +39,29 @@ impl RunHooks {
         Ok(RunHooks {
             info: writer,
             _live: server,
+            memory: MemoryMeter::default(),
         })
     }
 
-    /// The services' current pids, states and restarts.
+    /// The services' current pids, states and restarts; also samples their memory and the
+    /// supervisor's (see [`RunHooks::memory`]).
     pub fn update(&mut self, services: Vec<ServiceInfo>) {
+        self.sample_memory(&services, false);
         if let Some(w) = &mut self.info {
             w.update(services);
         }
+    }
+
+    /// Samples the memory of `services` and of this process (`supervisor`) now, or when
+    /// due (`force` false).
+    pub fn sample_memory(&mut self, services: &[ServiceInfo], force: bool) {
+        let procs = services.iter().filter_map(|s| Some((s.name.as_str(), s.pid?)));
+        let me = std::iter::once(("supervisor", std::process::id()));
+        self.memory.sample(procs.chain(me), force);
+    }
+
+    /// Resident memory per process over the run (`summary.json`'s `memory`).
+    pub fn memory(&self) -> std::collections::BTreeMap<String, ServiceMemory> {
+        self.memory.report()
     }
 }

@@ -341,6 +341,7 @@ fn supervise(
     };
     progress.finish();
     service_manager.stopping();
+    hooks.sample_memory(&processes.service_infos(), true);
     processes.stop_all();
     // Pick up what arrived while stopping.
     for tap in taps.active() {
@@ -377,6 +378,7 @@ fn supervise(
     );
     summary.tuning = tuning;
     summary.page_faults = keepsight_runtime::os_tuning::read_faults(ns);
+    summary.memory = hooks.memory();
     summary.frames_missed = missed_frames.as_ref().map(frames::FrameSchedule::missed);
     if let Some(m) = summary.frames_missed.filter(|m| m.total > 0) {
         tracing::warn!(

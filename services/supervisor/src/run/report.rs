@@ -85,6 +85,9 @@ pub struct Summary {
     /// was locked (`supervisor.lock_memory`); five-process runs only.
     #[serde(skip_serializing_if = "BTreeMap::is_empty")]
     pub page_faults: BTreeMap<String, keepsight_runtime::os_tuning::PageFaults>,
+    /// Resident memory per process (`RssAnon + RssFile`: besides shared memory), MiB.
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub memory: BTreeMap<String, keepsight_live::procstat::ServiceMemory>,
     /// Runs with a motor driver: its link outages and odometry drift (absent otherwise).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub drive: Option<crate::run::drive_report::DriveReport>,
@@ -147,6 +150,7 @@ impl Summary {
             gaps: recorder.gaps,
             foreign_samples_rejected: recorder.foreign_samples_rejected.clone(),
             page_faults: BTreeMap::new(),
+            memory: BTreeMap::new(),
             topic_deadline_misses: recorder.deadline_misses.clone(),
             drive: recorder.drive_report(),
         }
