@@ -1,9 +1,8 @@
-//! JPEG encoding of a frame (OpenCV's `imencode`), for recordings with `record.frames =
-//! "jpeg"`, and decoding back for a replay of one.
+//! JPEG encoding of a frame, for recordings with `record.frames = "jpeg"`, and decoding back
+//! for a replay of one. Pure Rust (`jpeg-encoder`, `jpeg-decoder`): the supervisor records
+//! and serves frames without loading OpenCV's image codecs and their libraries.
 
 use keepsight_msgs::FrameHeader;
-use opencv::core::{Mat, MatTraitConst, MatTraitConstManual, Vector, VectorToVec};
-use opencv::imgcodecs;
 
 /// Encodes a frame as JPEG of the given quality (1-100).
 pub fn encode(h: &FrameHeader, pixels: &[u8], quality: u32) -> Result<Vec<u8>, String> {
@@ -21,31 +20,44 @@ pub fn encode(h: &FrameHeader, pixels: &[u8], quality: u32) -> Result<Vec<u8>, S
             stride
         ));
     }
+    let color = match bpp {
+        1 => jpeg_encoder::ColorType::Luma,
+        3 => jpeg_encoder::ColorType::Bgr,
+        n => return Err(format!("frame {}: {n} bytes per pixel cannot be JPEG-encoded", h.seq)),
+    };
+    let (w, hh) = (
+        u16::try_from(h.width_px).map_err(|_| "frame too wide for JPEG".to_owned())?,
+        u16::try_from(h.height_px).map_err(|_| "frame too tall for JPEG".to_owned())?,
+    );
     let mut packed = Vec::with_capacity(row * rows);
     for r in 0..rows {
         packed.extend_from_slice(&pixels[r * stride..r * stride + row]);
     }
-    let flat = Mat::new_rows_cols_with_data(rows as i32, row as i32, &packed)
+    let mut out = Vec::new();
+    jpeg_encoder::Encoder::new(&mut out, quality.clamp(1, 100) as u8)
+        .encode(&packed, w, hh, color)
         .map_err(|e| e.to_string())?;
-    let image = flat
-        .reshape(bpp as i32, rows as i32)
-        .map_err(|e| e.to_string())?;
-    let mut out = Vector::<u8>::new();
-    let params = Vector::<i32>::from_slice(&[imgcodecs::IMWRITE_JPEG_QUALITY, quality as i32]);
-    imgcodecs::imencode(".jpg", &image, &mut out, &params).map_err(|e| e.to_string())?;
-    Ok(out.to_vec())
+    Ok(out)
 }
 
 /// Decodes a JPEG frame to gray8 pixels (stride = width); returns (width, height, pixels).
 pub fn decode_gray(jpeg: &[u8]) -> Result<(u32, u32, Vec<u8>), String> {
-    let buf = Vector::<u8>::from_slice(jpeg);
-    let m = imgcodecs::imdecode(&buf, imgcodecs::IMREAD_GRAYSCALE).map_err(|e| e.to_string())?;
-    if m.empty() {
-        return Err("not a JPEG image".into());
-    }
-    let (w, h) = (m.cols() as u32, m.rows() as u32);
-    let bytes = m.data_bytes().map_err(|e| e.to_string())?.to_vec();
-    Ok((w, h, bytes))
+    let mut decoder = jpeg_decoder::Decoder::new(jpeg);
+    let pixels = decoder.decode().map_err(|e| format!("not a JPEG image: {e}"))?;
+    let info = decoder.info().ok_or("not a JPEG image")?;
+    let (w, h) = (u32::from(info.width), u32::from(info.height));
+    let gray = match info.pixel_format {
+        jpeg_decoder::PixelFormat::L8 => pixels,
+        jpeg_decoder::PixelFormat::RGB24 => pixels
+            .chunks_exact(3)
+            .map(|p| {
+                let y = 0.299 * f64::from(p[0]) + 0.587 * f64::from(p[1]) + 0.114 * f64::from(p[2]);
+                y.round().clamp(0.0, 255.0) as u8
+            })
+            .collect(),
+        other => return Err(format!("JPEG pixel format {other:?} is not supported")),
+    };
+    Ok((w, h, gray))
 }
 
 #[cfg(test)]
