@@ -19,8 +19,9 @@ fn run(cmd: &mut Command) -> String {
     String::from_utf8_lossy(&out.stdout).into_owned()
 }
 
-const BINARIES: [&str; 11] = [
+const BINARIES: [&str; 12] = [
     "keepsight",
+    "keepsight-media",
     "keepsight-bench",
     "keepsight-bench-peer",
     "keepsight-camera",

@@ -6,6 +6,7 @@
 //! binary, `keepsight-bench`. The command line lives in the binary (`main.rs` and `cli/`,
 //! one module per subcommand).
 
+pub mod cli_support;
 pub mod output;
 pub mod run;
 pub use keepsight_runtime::service_manager;

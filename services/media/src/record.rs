@@ -80,7 +80,7 @@ pub fn run(args: &RecordArgs) -> Result<ExitCode, CliError> {
         None => {
             let mut truth = config.clone();
             truth.controller.estimator = keepsight_config::EstimatorKind::GroundTruth;
-            let run = keepsight::simulate(&truth).map_err(|e| CliError::Failed(e.into()))?;
+            let run = keepsight_sweep::simulate(&truth).map_err(|e| CliError::Failed(e.into()))?;
             run.rows
                 .iter()
                 .map(|r| Pose2 {
