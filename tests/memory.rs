@@ -7,7 +7,13 @@ use keepsight_e2e::Sandbox;
 const PAPER: &str = "configs/paper.toml";
 /// The bound per process, MiB.
 const MAX_RSS_MB: f64 = 30.0;
-const PROCESSES: [&str; 5] = ["supervisor", "controller", "pose-estimator", "camera", "plant"];
+const PROCESSES: [&str; 5] = [
+    "supervisor",
+    "controller",
+    "pose-estimator",
+    "camera",
+    "plant",
+];
 
 fn assert_within_bound(summary: &serde_json::Value) {
     let memory = summary["memory"]
@@ -17,10 +23,16 @@ fn assert_within_bound(summary: &serde_json::Value) {
         let m = &memory
             .get(name)
             .unwrap_or_else(|| panic!("{name} missing from {memory:?}"));
-        let (rss, max) = (m["rss_mb"].as_f64().unwrap(), m["rss_max_mb"].as_f64().unwrap());
+        let (rss, max) = (
+            m["rss_mb"].as_f64().unwrap(),
+            m["rss_max_mb"].as_f64().unwrap(),
+        );
         assert!(m["samples"].as_u64().unwrap() >= 1, "{name}: {m}");
         assert!(rss > 1.0 && rss <= max, "{name}: {m}");
-        assert!(max <= MAX_RSS_MB, "{name} took {max:.1} MiB besides shared memory: {m}");
+        assert!(
+            max <= MAX_RSS_MB,
+            "{name} took {max:.1} MiB besides shared memory: {m}"
+        );
         // The kernel's peak counts shared memory too, so it is never below the private part.
         assert!(m["vm_hwm_mb"].as_f64().unwrap() + 0.5 >= rss, "{name}: {m}");
     }

@@ -82,18 +82,31 @@ impl Participant {
     }
 
     fn event(&self, topic: &str, qos: &TopicQos) -> Result<EventPorts, IpcError> {
+        use iceoryx2::service::builder::event::{EventOpenError, EventOpenOrCreateError};
         let name = service_name(topic)?;
-        let svc = self
-            .node
-            .service_builder(&name)
-            .event()
-            .max_notifiers(qos.max_publishers + 2)
-            .max_listeners(qos.max_subscribers + 2)
-            .max_nodes(qos.max_nodes)
-            .event_id_max_value(MAX_EVENT_ID)
-            .notifier_dead_event(PUBLISHER_DEAD_EVENT)
-            .open_or_create()
-            .map_err(|e| IpcError::port(topic, "open event service", e))?;
+        let open = || {
+            self.node
+                .service_builder(&name)
+                .event()
+                .max_notifiers(qos.max_publishers + 2)
+                .max_listeners(qos.max_subscribers + 2)
+                .max_nodes(qos.max_nodes)
+                .event_id_max_value(MAX_EVENT_ID)
+                .notifier_dead_event(PUBLISHER_DEAD_EVENT)
+                .open_or_create()
+        };
+        let svc = retry_transient(topic, open, |e| {
+            matches!(
+                e,
+                EventOpenOrCreateError::EventOpenError(
+                    EventOpenError::IsMarkedForDestruction
+                        | EventOpenError::ServiceInCorruptedState
+                        | EventOpenError::DoesNotExist
+                        | EventOpenError::HangsInCreation,
+                ) | EventOpenOrCreateError::SystemInFlux
+            )
+        })
+        .map_err(|e| IpcError::port(topic, "open event service", e))?;
         Ok(EventPorts { svc })
     }
 
@@ -289,19 +302,32 @@ fn map_open_error(
 /// another process creates or removes the same service.
 fn open_retrying<F>(
     topic: &str,
-    mut open: impl FnMut() -> Result<F, PublishSubscribeOpenOrCreateError>,
+    open: impl FnMut() -> Result<F, PublishSubscribeOpenOrCreateError>,
 ) -> Result<F, PublishSubscribeOpenOrCreateError> {
+    retry_transient(topic, open, |e| {
+        matches!(
+            e,
+            PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(
+                PublishSubscribeOpenError::IsMarkedForDestruction
+                    | PublishSubscribeOpenError::ServiceInCorruptedState
+                    | PublishSubscribeOpenError::DoesNotExist,
+            ) | PublishSubscribeOpenOrCreateError::SystemInFlux
+        )
+    })
+}
+
+/// Calls `open` until it succeeds, fails for good, or 50 transient failures (10 ms apart)
+/// have passed; `transient` says which errors mean "another process is creating or removing
+/// the same service right now" (services start concurrently).
+fn retry_transient<F, E>(
+    topic: &str,
+    mut open: impl FnMut() -> Result<F, E>,
+    transient: impl Fn(&E) -> bool,
+) -> Result<F, E> {
     let mut attempts = 0;
     loop {
         match open() {
-            Err(PublishSubscribeOpenOrCreateError::PublishSubscribeOpenError(
-                PublishSubscribeOpenError::IsMarkedForDestruction
-                | PublishSubscribeOpenError::ServiceInCorruptedState
-                | PublishSubscribeOpenError::DoesNotExist,
-            ))
-            | Err(PublishSubscribeOpenOrCreateError::SystemInFlux)
-                if attempts < 50 =>
-            {
+            Err(e) if attempts < 50 && transient(&e) => {
                 attempts += 1;
                 tracing::debug!(topic, attempts, "service in transition, retrying");
                 std::thread::sleep(Duration::from_millis(10));

@@ -55,7 +55,9 @@ impl RunHooks {
     /// Samples the memory of `services` and of this process (`supervisor`) now, or when
     /// due (`force` false).
     pub fn sample_memory(&mut self, services: &[ServiceInfo], force: bool) {
-        let procs = services.iter().filter_map(|s| Some((s.name.as_str(), s.pid?)));
+        let procs = services
+            .iter()
+            .filter_map(|s| Some((s.name.as_str(), s.pid?)));
         let me = std::iter::once(("supervisor", std::process::id()));
         self.memory.sample(procs.chain(me), force);
     }

@@ -160,7 +160,10 @@ mod tests {
     fn memory_fields_parse_and_a_growing_heap_shows() {
         let status = "Name:\tx\nVmHWM:\t   9000 kB\nRssAnon:\t    1200 kB\nRssFile:\t 6000 kB\nRssShmem:\t 300 kB\n";
         let m = MemoryKib::of_status(status).unwrap();
-        assert_eq!((m.anon, m.file, m.shmem, m.peak_total), (1200, 6000, 300, 9000));
+        assert_eq!(
+            (m.anon, m.file, m.shmem, m.peak_total),
+            (1200, 6000, 300, 9000)
+        );
         assert_eq!(m.private(), 7200);
         assert_eq!(MemoryKib::of_status("Name: x"), None);
         let me = std::process::id();
@@ -171,7 +174,10 @@ mod tests {
         meter.sample([("me", me), ("gone", u32::MAX)], true);
         let after = meter.report()["me"];
         assert!(heap.iter().step_by(4096).all(|&b| b == 7));
-        assert!(after.rss_max_mb >= before.rss_mb + 30.0, "{before:?} {after:?}");
+        assert!(
+            after.rss_max_mb >= before.rss_mb + 30.0,
+            "{before:?} {after:?}"
+        );
         assert_eq!(after.samples, 2);
         assert!(!meter.report().contains_key("gone"));
         // Rate-limited unless forced.

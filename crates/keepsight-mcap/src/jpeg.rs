@@ -23,7 +23,12 @@ pub fn encode(h: &FrameHeader, pixels: &[u8], quality: u32) -> Result<Vec<u8>, S
     let color = match bpp {
         1 => jpeg_encoder::ColorType::Luma,
         3 => jpeg_encoder::ColorType::Bgr,
-        n => return Err(format!("frame {}: {n} bytes per pixel cannot be JPEG-encoded", h.seq)),
+        n => {
+            return Err(format!(
+                "frame {}: {n} bytes per pixel cannot be JPEG-encoded",
+                h.seq
+            ));
+        }
     };
     let (w, hh) = (
         u16::try_from(h.width_px).map_err(|_| "frame too wide for JPEG".to_owned())?,
@@ -43,7 +48,9 @@ pub fn encode(h: &FrameHeader, pixels: &[u8], quality: u32) -> Result<Vec<u8>, S
 /// Decodes a JPEG frame to gray8 pixels (stride = width); returns (width, height, pixels).
 pub fn decode_gray(jpeg: &[u8]) -> Result<(u32, u32, Vec<u8>), String> {
     let mut decoder = jpeg_decoder::Decoder::new(jpeg);
-    let pixels = decoder.decode().map_err(|e| format!("not a JPEG image: {e}"))?;
+    let pixels = decoder
+        .decode()
+        .map_err(|e| format!("not a JPEG image: {e}"))?;
     let info = decoder.info().ok_or("not a JPEG image")?;
     let (w, h) = (u32::from(info.width), u32::from(info.height));
     let gray = match info.pixel_format {

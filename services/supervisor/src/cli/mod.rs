@@ -9,8 +9,8 @@ mod run;
 mod sweep;
 
 use clap::{Parser, Subcommand};
-use keepsight_config::Config;
 pub use keepsight::cli_support::CliError;
+use keepsight_config::Config;
 use std::process::ExitCode;
 
 /// keepsight: drive a unicycle robot to a goal pose with one camera, keeping a landmark

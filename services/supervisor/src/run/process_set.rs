@@ -77,14 +77,30 @@ impl<'a> ProcessSet<'a> {
         }
     }
 
-    /// Starts every service in order, each ready before the next starts. On failure (or a
-    /// stop signal) the ones started are stopped again.
+    /// Starts every service in order, each ready before the next starts, except that the
+    /// consumers ([`ServiceKind::starts_with_neighbours`]) start together and are waited for
+    /// together. On failure (or a stop signal) the ones started are stopped again.
     pub fn start_all(&mut self, ready_timeout: Duration) -> Result<(), RunError> {
-        for i in 0..self.services.len() {
-            let started = match signals::stop_signal() {
-                Some(sig) => Err(RunError::Interrupted(sig)),
-                None => self.start(i, ready_timeout, true),
+        let mut i = 0;
+        while i < self.services.len() {
+            let together = |s: &Supervised| s.kind.starts_with_neighbours();
+            let group = match together(&self.services[i]) {
+                true => self.services[i..]
+                    .iter()
+                    .take_while(|s| together(s))
+                    .count(),
+                false => 1,
             };
+            let mut started = Ok(());
+            for j in i..i + group {
+                started = started.and_then(|()| self.start(j, ready_timeout, false));
+            }
+            for j in i..i + group {
+                started = started.and_then(|()| match signals::stop_signal() {
+                    Some(sig) => Err(RunError::Interrupted(sig)),
+                    None => self.await_ready(j, ready_timeout),
+                });
+            }
             if let Err(e) = started {
                 self.stop_all();
                 // A service that failed because start-up was interrupted is not the cause.
@@ -93,6 +109,7 @@ impl<'a> ProcessSet<'a> {
                     None => e,
                 });
             }
+            i += group;
         }
         Ok(())
     }
@@ -103,42 +120,55 @@ impl<'a> ProcessSet<'a> {
         let marker = keepsight_runtime::ready_file(self.ns, s.kind.name());
         let _ = std::fs::remove_file(&marker);
         next_incarnation(&mut s.launch.env);
-        let mut child = process::spawn(&s.launch).map_err(|source| RunError::Spawn {
+        let child = process::spawn(&s.launch).map_err(|source| RunError::Spawn {
             service: s.kind.name(),
             program: s.launch.program.clone(),
             source,
         })?;
         s.ready = false;
-        if wait {
-            if let Err(why) = process::wait_ready(&marker, &mut child, ready_timeout) {
-                let code = child.try_wait().ok().flatten().and_then(|st| st.code());
-                let _ = process::stop(&mut child, Duration::from_millis(500));
-                let last_line = last_log_line(&s.launch.log);
-                return Err(if code == Some(2) {
-                    RunError::ServiceRejected {
-                        config: self.config_path.clone(),
-                        program: s.launch.program.file_name().map_or_else(
-                            || s.kind.name().into(),
-                            |n| n.to_string_lossy().into_owned(),
-                        ),
-                        line: last_line
-                            .split_once(": ")
-                            .map_or(last_line.as_str(), |(_, rest)| rest)
-                            .to_owned(),
-                    }
-                } else {
-                    RunError::NotReady {
-                        service: s.kind.name(),
-                        why,
-                        last_line,
-                    }
-                });
-            }
-            s.ready = true;
-            s.ready_since_ns = monotonic_ns();
-        }
         tracing::info!(service = s.kind.name(), pid = child.id(), "started");
         s.child = Some(child);
+        if wait {
+            self.await_ready(i, ready_timeout)?;
+        }
+        Ok(())
+    }
+
+    /// Blocks until the started service `i` is ready; when it is not, stops it and says why.
+    fn await_ready(&mut self, i: usize, ready_timeout: Duration) -> Result<(), RunError> {
+        let s = &mut self.services[i];
+        let marker = keepsight_runtime::ready_file(self.ns, s.kind.name());
+        let Some(child) = s.child.as_mut() else {
+            return Ok(());
+        };
+        if let Err(why) = process::wait_ready(&marker, child, ready_timeout) {
+            let code = child.try_wait().ok().flatten().and_then(|st| st.code());
+            let _ = process::stop(child, Duration::from_millis(500));
+            s.child = None;
+            let last_line = last_log_line(&s.launch.log);
+            return Err(if code == Some(2) {
+                RunError::ServiceRejected {
+                    config: self.config_path.clone(),
+                    program: s.launch.program.file_name().map_or_else(
+                        || s.kind.name().into(),
+                        |n| n.to_string_lossy().into_owned(),
+                    ),
+                    line: last_line
+                        .split_once(": ")
+                        .map_or(last_line.as_str(), |(_, rest)| rest)
+                        .to_owned(),
+                }
+            } else {
+                RunError::NotReady {
+                    service: s.kind.name(),
+                    why,
+                    last_line,
+                }
+            });
+        }
+        s.ready = true;
+        s.ready_since_ns = monotonic_ns();
+        tracing::debug!(service = s.kind.name(), "ready");
         Ok(())
     }
 

@@ -49,6 +49,15 @@ impl ServiceKind {
             .collect()
     }
 
+    /// Whether this service may start together with its neighbours in the start order (the
+    /// consumers controller, estimator and camera: none needs another one's ports first).
+    pub const fn starts_with_neighbours(self) -> bool {
+        matches!(
+            self,
+            ServiceKind::Controller | ServiceKind::PoseEstimator | ServiceKind::Camera
+        )
+    }
+
     /// Name used on the command line (`--fault`), in logs and as the iceoryx2 node name.
     pub const fn name(self) -> &'static str {
         match self {
