@@ -19,11 +19,13 @@ fn run(cmd: &mut Command) -> String {
     String::from_utf8_lossy(&out.stdout).into_owned()
 }
 
-const BINARIES: [&str; 10] = [
+const BINARIES: [&str; 12] = [
     "keepsight",
+    "keepsight-media",
     "keepsight-bench",
     "keepsight-bench-peer",
     "keepsight-camera",
+    "keepsight-camera-video",
     "keepsight-controller",
     "keepsight-ipc-probe",
     "keepsight-motor-driver",
