@@ -19,7 +19,7 @@ fn run(cmd: &mut Command) -> String {
     String::from_utf8_lossy(&out.stdout).into_owned()
 }
 
-const BINARIES: [&str; 12] = [
+const BINARIES: [&str; 13] = [
     "keepsight",
     "keepsight-media",
     "keepsight-bench",
@@ -28,6 +28,7 @@ const BINARIES: [&str; 12] = [
     "keepsight-camera-video",
     "keepsight-controller",
     "keepsight-ipc-probe",
+    "keepsight-link",
     "keepsight-motor-driver",
     "keepsight-motor-emulator",
     "keepsight-plant-sim",

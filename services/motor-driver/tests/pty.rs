@@ -146,9 +146,18 @@ fn roboclaw_unplug_and_replug() {
     unplug("roboclaw");
 }
 
-/// 1% of the bytes corrupted both ways: no link loss, odometry still within 1%.
+/// 1% of the bytes corrupted both ways: no link loss, odometry still within 1%. With ~30
+/// bytes per exchange about a quarter of the exchanges carry a corrupted byte, so three
+/// failures in a row (the default outage count) happen every few seconds by chance: the
+/// test counts ten, as the HIL configs do.
 fn corrupted(protocol: &str) {
-    let mut rig = started(protocol, &["motor.emulator.corrupt_fraction=0.01"]);
+    let mut rig = started(
+        protocol,
+        &[
+            "motor.emulator.corrupt_fraction=0.01",
+            "motor.failures_to_down=10",
+        ],
+    );
     let mut downs = 0;
     rig.drive(0.25, 0.0, Duration::from_secs(3), |r| {
         downs += usize::from(r.state.is_some_and(|s| s.link == DriveLink::Down));
