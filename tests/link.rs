@@ -331,14 +331,6 @@ fn a_cut_link_stops_the_robot_and_the_loop_resumes_when_it_returns() {
     assert_eq!(control["converged"], true, "{control:#}");
 }
 
-fn ks(sb: &Sandbox, args: &[&str]) -> Output {
-    sb.keepsight()
-        .args(args)
-        .stderr(Stdio::piped())
-        .output()
-        .unwrap()
-}
-
 #[test]
 fn a_ground_station_watches_a_remote_run_and_stops_it_only_with_the_credential() {
     let (robot, ground) = (Sandbox::new(), Sandbox::new());
@@ -371,7 +363,7 @@ fn a_ground_station_watches_a_remote_run_and_stops_it_only_with_the_credential()
     // The run publishes its info before its services are up: ask until they are.
     let deadline = Instant::now() + Duration::from_secs(30);
     let ls = loop {
-        let out = ks(&ground, &["ls", "--json", "--connect", &endpoint]);
+        let out = ground.ks(&["ls", "--json", "--connect", &endpoint]);
         assert!(
             out.status.success(),
             "{}",
@@ -408,18 +400,15 @@ fn a_ground_station_watches_a_remote_run_and_stops_it_only_with_the_credential()
             .any(|s| s["name"] == "link"),
         "{ls}"
     );
-    let echo = ks(
-        &ground,
-        &[
-            "echo",
-            "vision/pose",
-            "--count",
-            "5",
-            "--json",
-            "--connect",
-            &endpoint,
-        ],
-    );
+    let echo = ground.ks(&[
+        "echo",
+        "vision/pose",
+        "--count",
+        "5",
+        "--json",
+        "--connect",
+        &endpoint,
+    ]);
     assert!(
         echo.status.success(),
         "{}",
@@ -436,10 +425,7 @@ fn a_ground_station_watches_a_remote_run_and_stops_it_only_with_the_credential()
             .all(|w| w[1]["frame_seq"].as_u64() > w[0]["frame_seq"].as_u64()),
         "{poses:?}"
     );
-    let top = ks(
-        &ground,
-        &["top", "--once", "--json", "--connect", &endpoint],
-    );
+    let top = ground.ks(&["top", "--once", "--json", "--connect", &endpoint]);
     assert!(
         top.status.success(),
         "{}",
@@ -451,7 +437,7 @@ fn a_ground_station_watches_a_remote_run_and_stops_it_only_with_the_credential()
         text.contains("vision/pose") && text.contains("plant/state"),
         "{top:#}"
     );
-    let refused = ks(&ground, &["stop", "--connect", &endpoint]);
+    let refused = ground.ks(&["stop", "--connect", &endpoint]);
     assert_eq!(
         refused.status.code(),
         Some(2),
@@ -475,33 +461,27 @@ fn a_ground_station_watches_a_remote_run_and_stops_it_only_with_the_credential()
     let wrong = secret(ground.out.path(), "wrong", "ground:battery-staple\n");
     let run = spawn_robot("guarded", Some(&cred));
     std::thread::sleep(Duration::from_secs(2));
-    let denied = ks(
-        &ground,
-        &[
-            "stop",
-            "--connect",
-            &endpoint,
-            "--credential",
-            wrong.to_str().unwrap(),
-            "--connect-timeout-s",
-            "3",
-        ],
-    );
+    let denied = ground.ks(&[
+        "stop",
+        "--connect",
+        &endpoint,
+        "--credential",
+        wrong.to_str().unwrap(),
+        "--connect-timeout-s",
+        "3",
+    ]);
     assert_ne!(
         denied.status.code(),
         Some(0),
         "a wrong credential stopped the run"
     );
-    let stop = ks(
-        &ground,
-        &[
-            "stop",
-            "--connect",
-            &endpoint,
-            "--credential",
-            cred.to_str().unwrap(),
-        ],
-    );
+    let stop = ground.ks(&[
+        "stop",
+        "--connect",
+        &endpoint,
+        "--credential",
+        cred.to_str().unwrap(),
+    ]);
     assert!(
         stop.status.success(),
         "{}",

@@ -23,15 +23,6 @@ fn within(measured: f64, expected: f64, fraction: f64) -> bool {
     (measured - expected).abs() <= fraction * expected
 }
 
-/// `keepsight ARGS` in the sandbox, its output.
-fn ks(sb: &Sandbox, args: &[&str]) -> Output {
-    sb.keepsight()
-        .args(args)
-        .stderr(Stdio::piped())
-        .output()
-        .unwrap()
-}
-
 #[test]
 fn ls_echo_hz_top_and_stop_on_a_live_realtime_run() {
     let sb = Sandbox::new();
@@ -42,7 +33,7 @@ fn ls_echo_hz_top_and_stop_on_a_live_realtime_run() {
     // ls: the run, live, with its four services running.
     let deadline = Instant::now() + Duration::from_secs(10);
     let ls = loop {
-        let ls = json_lines(&ks(&sb, &["ls", "--json"])).remove(0);
+        let ls = json_lines(&sb.ks(&["ls", "--json"])).remove(0);
         let running = ls["runs"][0]["services"]
             .as_array()
             .is_some_and(|s| s.iter().filter(|s| s["state"] == "running").count() == 4);
@@ -74,25 +65,22 @@ fn ls_echo_hz_top_and_stop_on_a_live_realtime_run() {
     }
     let camera_fps = r["camera_fps"].as_f64().unwrap();
     let plant_hz = r["plant_rate_hz"].as_f64().unwrap();
-    let table = String::from_utf8(ks(&sb, &["ls"]).stdout).unwrap();
+    let table = String::from_utf8(sb.ks(&["ls"]).stdout).unwrap();
     assert!(
         table.contains(&run_id) && table.contains("live") && table.contains("pose-estimator"),
         "{table}"
     );
 
     // echo --json: every field with its unit-bearing name; frames print their header only.
-    let poses = json_lines(&ks(
-        &sb,
-        &[
-            "echo",
-            "vision/pose",
-            "--json",
-            "--count",
-            "5",
-            "--run",
-            &run_id,
-        ],
-    ));
+    let poses = json_lines(&sb.ks(&[
+        "echo",
+        "vision/pose",
+        "--json",
+        "--count",
+        "5",
+        "--run",
+        &run_id,
+    ]));
     assert_eq!(poses.len(), 5);
     for p in &poses {
         for key in [
@@ -109,10 +97,7 @@ fn ls_echo_hz_top_and_stop_on_a_live_realtime_run() {
         }
         assert!(p["pose"]["x_m"].is_f64(), "{p}");
     }
-    let frames = json_lines(&ks(
-        &sb,
-        &["echo", "camera/frame", "--json", "--count", "3"],
-    ));
+    let frames = json_lines(&sb.ks(&["echo", "camera/frame", "--json", "--count", "3"]));
     assert_eq!(frames.len(), 3);
     assert_eq!(frames[0]["width_px"], 640, "{}", frames[0]);
     assert!(
@@ -122,7 +107,7 @@ fn ls_echo_hz_top_and_stop_on_a_live_realtime_run() {
     );
     let seqs: Vec<u64> = frames.iter().map(|f| f["seq"].as_u64().unwrap()).collect();
     assert!(seqs.windows(2).all(|w| w[1] > w[0]), "{seqs:?}");
-    let text = String::from_utf8(ks(&sb, &["echo", "plant/state", "--count", "2"]).stdout).unwrap();
+    let text = String::from_utf8(sb.ks(&["echo", "plant/state", "--count", "2"]).stdout).unwrap();
     assert_eq!(text.lines().count(), 2, "{text}");
     assert!(
         text.contains("pose.x_m=") && text.contains("v_mps="),
@@ -167,10 +152,7 @@ fn ls_echo_hz_top_and_stop_on_a_live_realtime_run() {
         ("camera/frame", camera_fps, "rate_hz"),
         ("plant/state", plant_hz, "seq_rate_hz"),
     ] {
-        let reports = json_lines(&ks(
-            &sb,
-            &["hz", topic, "--json", "--count", "3", "--window", "2"],
-        ));
+        let reports = json_lines(&sb.ks(&["hz", topic, "--json", "--count", "3", "--window", "2"]));
         assert_eq!(reports.len(), 3);
         let last = reports.last().unwrap();
         assert_eq!(last["topic"], topic);
@@ -191,15 +173,14 @@ fn ls_echo_hz_top_and_stop_on_a_live_realtime_run() {
         let sent = last["rate_hz"].as_f64().unwrap();
         assert!(sent > 0.0 && sent <= rate * 1.02, "{last}");
     }
-    let hz_text =
-        String::from_utf8(ks(&sb, &["hz", "vision/pose", "--count", "1"]).stdout).unwrap();
+    let hz_text = String::from_utf8(sb.ks(&["hz", "vision/pose", "--count", "1"]).stdout).unwrap();
     assert!(
         hz_text.starts_with("vision/pose: ") && hz_text.contains(" Hz"),
         "{hz_text}"
     );
 
     // top --once --json: services with CPU and memory, topics with rates and hop latency.
-    let top = json_lines(&ks(&sb, &["top", "--once", "--json"])).remove(0);
+    let top = json_lines(&sb.ks(&["top", "--once", "--json"])).remove(0);
     assert_eq!(top["run_id"], run_id.as_str());
     assert_eq!(top["run_live"], true);
     let services = top["services"].as_array().unwrap();
@@ -236,7 +217,7 @@ fn ls_echo_hz_top_and_stop_on_a_live_realtime_run() {
     assert!(top["frames"]["captured"].as_u64().unwrap() > 0, "{top}");
 
     // stop: the run ends as on Ctrl-C, with its outputs written.
-    let stop = ks(&sb, &["stop"]);
+    let stop = sb.ks(&["stop"]);
     assert!(
         stop.status.success(),
         "{}",
@@ -258,9 +239,9 @@ fn ls_echo_hz_top_and_stop_on_a_live_realtime_run() {
     ] {
         assert!(out.join(f).is_file(), "{f}");
     }
-    let ls = json_lines(&ks(&sb, &["ls", "--json"])).remove(0);
+    let ls = json_lines(&sb.ks(&["ls", "--json"])).remove(0);
     assert_eq!(ls["runs"].as_array().unwrap().len(), 0, "{ls}");
-    let none = ks(&sb, &["echo", "plant/state"]);
+    let none = sb.ks(&["echo", "plant/state"]);
     assert_eq!(none.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&none.stderr).contains("no live run"));
     assert!(sb.leftovers().is_empty(), "{:?}", sb.leftovers());
@@ -300,14 +281,14 @@ fn another_users_run_directory_is_a_permission_error_not_a_hang() {
 #[test]
 fn unknown_topics_and_bad_windows_are_bad_input() {
     let sb = Sandbox::new();
-    let out = ks(&sb, &["echo", "plant/states"]);
+    let out = sb.ks(&["echo", "plant/states"]);
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
         err.contains("plant/states") && err.contains("control/status"),
         "{err}"
     );
-    let out = ks(&sb, &["hz", "plant/state", "--window", "0"]);
+    let out = sb.ks(&["hz", "plant/state", "--window", "0"]);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("--window"));
 }

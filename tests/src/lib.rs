@@ -48,6 +48,15 @@ impl Sandbox {
         cmd
     }
 
+    /// `keepsight ARGS` in the sandbox, run to its end; its output (stderr captured).
+    pub fn ks(&self, args: &[&str]) -> Output {
+        self.keepsight()
+            .args(args)
+            .stderr(std::process::Stdio::piped())
+            .output()
+            .unwrap()
+    }
+
     /// Runs `keepsight run CONFIG --out <out>/<name> ARGS...`.
     pub fn run(&self, name: &str, config: &str, args: &[&str]) -> RunResult {
         let dir = self.out.path().join(name);
