@@ -36,6 +36,20 @@ fn check_supervisor(pid: u32) -> Result<(), LiveError> {
     Ok(())
 }
 
+/// Sends SIGINT to `pid` after checking that it is a keepsight supervisor of this user: the
+/// supervisor then stops its run as Ctrl-C does.
+pub fn interrupt_supervisor(pid: u32) -> Result<(), LiveError> {
+    check_supervisor(pid)?;
+    // SAFETY: kill with a checked pid and a valid signal.
+    if unsafe { libc::kill(pid as libc::pid_t, libc::SIGINT) } != 0 {
+        return Err(LiveError::Failed(format!(
+            "stop: cannot signal pid {pid}: {}",
+            std::io::Error::last_os_error()
+        )));
+    }
+    Ok(())
+}
+
 /// Sends SIGINT to the run's supervisor and waits (up to `timeout`) until it has let go
 /// of the run (written its outputs and removed its namespace).
 pub fn stop(run: &RunEntry, timeout: Duration) -> Result<(), LiveError> {
@@ -46,14 +60,7 @@ pub fn stop(run: &RunEntry, timeout: Duration) -> Result<(), LiveError> {
             run.info.run_id
         )));
     }
-    check_supervisor(pid)?;
-    // SAFETY: kill with a checked pid and a valid signal.
-    if unsafe { libc::kill(pid as libc::pid_t, libc::SIGINT) } != 0 {
-        return Err(LiveError::Failed(format!(
-            "stop: cannot signal pid {pid}: {}",
-            std::io::Error::last_os_error()
-        )));
-    }
+    interrupt_supervisor(pid)?;
     let start = Instant::now();
     while runinfo::lock_held(&run.root) {
         if start.elapsed() > timeout {

@@ -36,21 +36,8 @@ pub fn open_session(plan: &SessionPlan) -> Result<zenoh::Session, Failure> {
 /// Stops the run as Ctrl-C does: SIGINT to the supervisor that started this service.
 fn stop_supervisor() -> Result<String, String> {
     // SAFETY: getppid has no preconditions.
-    let parent = unsafe { libc::getppid() };
-    let comm = std::fs::read_to_string(format!("/proc/{parent}/comm")).unwrap_or_default();
-    if comm.trim() != "keepsight" {
-        return Err(format!(
-            "the link's parent (pid {parent}, `{}`) is not a keepsight supervisor; nothing was signalled",
-            comm.trim()
-        ));
-    }
-    // SAFETY: kill with a checked pid and a valid signal.
-    if unsafe { libc::kill(parent, libc::SIGINT) } != 0 {
-        return Err(format!(
-            "cannot signal the supervisor (pid {parent}): {}",
-            std::io::Error::last_os_error()
-        ));
-    }
+    let parent = unsafe { libc::getppid() } as u32;
+    keepsight_live::stop::interrupt_supervisor(parent).map_err(|e| e.to_string())?;
     Ok(format!(
         "stopping: the supervisor (pid {parent}) commands the robot to zero and writes the outputs"
     ))
