@@ -112,6 +112,14 @@ pub struct SupervisorConfig {
     /// `LimitMEMLOCK=infinity`) or CAP_IPC_LOCK; without it each service warns and goes on.
     /// `summary.json` reports the page faults each service took (`page_faults`).
     pub lock_memory: bool,
+    /// In lockstep, start every pipeline service on one CPU (the one picked is in
+    /// `summary.json` `tuning.lockstep_cpu`). Only one of them works at any moment (each
+    /// waits for the previous one's message), so on one CPU every hand-over is a context
+    /// switch there instead of a wake-up of another, idle CPU (an inter-processor interrupt,
+    /// on a VM a trip through the hypervisor): on a 2-vCPU VM this more than doubles the
+    /// frames per second. Services named in `cpu_affinity` keep their own cores. Realtime
+    /// runs are not affected.
+    pub lockstep_shared_cpu: bool,
     /// CPU cores per service, e.g. `{ camera = [1], controller = [2, 3] }` (keys: camera,
     /// pose-estimator, controller, plant); a service not named runs on any core.
     #[serde(skip_serializing_if = "BTreeMap::is_empty")]
@@ -133,6 +141,7 @@ impl Default for SupervisorConfig {
             realtime_priority: 0,
             cpu_latency_limit_us: None,
             lock_memory: false,
+            lockstep_shared_cpu: true,
             cpu_affinity: BTreeMap::new(),
             restart: RestartTable::default(),
             services: None,

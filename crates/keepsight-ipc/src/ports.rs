@@ -153,6 +153,26 @@ impl Participant {
         &self,
         topic: Topic<T>,
     ) -> Result<Subscriber<T>, IpcError> {
+        self.typed_subscriber(topic, true)
+    }
+
+    /// A subscriber of `T` on `topic` without a listener, for a process that drains it on its
+    /// own schedule (the supervisor's recorder every few milliseconds, the estimator's
+    /// commands at each frame). The topic's publishers do not wake it: every listener is one
+    /// more notification per sample, so an observer that needs no wake-up should not have
+    /// one. It cannot be an input of [`crate::run_wait_loop`].
+    pub fn polled_subscriber<T: Debug + ZeroCopySend + Copy + 'static>(
+        &self,
+        topic: Topic<T>,
+    ) -> Result<Subscriber<T>, IpcError> {
+        self.typed_subscriber(topic, false)
+    }
+
+    fn typed_subscriber<T: Debug + ZeroCopySend + Copy + 'static>(
+        &self,
+        topic: Topic<T>,
+        with_listener: bool,
+    ) -> Result<Subscriber<T>, IpcError> {
         let qos = topic.qos();
         let name = topic.name();
         let svc = open_typed::<T>(&self.node, name, &qos)?;
@@ -160,7 +180,11 @@ impl Participant {
             .subscriber_builder()
             .create()
             .map_err(|e| IpcError::port(name, "create subscriber", e))?;
-        let listener = self.event(name, &qos)?.listener(name)?;
+        let listener = if with_listener {
+            Some(self.event(name, &qos)?.listener(name)?)
+        } else {
+            None
+        };
         Ok(Subscriber {
             topic: name.to_owned(),
             subscriber,
@@ -455,11 +479,12 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Publisher<T> {
     }
 }
 
-/// Receives `T` samples; blocks through its listener in [`crate::run_wait_loop`].
+/// Receives `T` samples; blocks through its listener in [`crate::run_wait_loop`] (or, made
+/// by [`Participant::polled_subscriber`], has none and is drained when its owner decides).
 pub struct Subscriber<T: Debug + ZeroCopySend + 'static> {
     topic: String,
     subscriber: iceoryx2::port::subscriber::Subscriber<Ipc, T, SampleOrigin>,
-    listener: Listener<Ipc>,
+    listener: Option<Listener<Ipc>>,
     svc: TypedFactory<T>,
     admission: Admission,
 }
@@ -692,15 +717,15 @@ impl FrameSubscriber {
 
 /// Something the wait loop can block on: a port with a listener.
 pub trait Wakeable {
-    /// The listener woken by the topic's publishers.
-    fn listener(&self) -> &Listener<Ipc>;
+    /// The listener woken by the topic's publishers (`None` for a polled subscriber).
+    fn listener(&self) -> Option<&Listener<Ipc>>;
     /// The topic name (for logs and errors).
     fn topic_name(&self) -> &str;
 }
 
 impl<T: Debug + ZeroCopySend + 'static> Wakeable for Subscriber<T> {
-    fn listener(&self) -> &Listener<Ipc> {
-        &self.listener
+    fn listener(&self) -> Option<&Listener<Ipc>> {
+        self.listener.as_ref()
     }
     fn topic_name(&self) -> &str {
         &self.topic
@@ -708,8 +733,8 @@ impl<T: Debug + ZeroCopySend + 'static> Wakeable for Subscriber<T> {
 }
 
 impl Wakeable for FrameSubscriber {
-    fn listener(&self) -> &Listener<Ipc> {
-        &self.listener
+    fn listener(&self) -> Option<&Listener<Ipc>> {
+        Some(&self.listener)
     }
     fn topic_name(&self) -> &str {
         &self.topic
@@ -724,8 +749,8 @@ pub struct TopicListener {
 }
 
 impl Wakeable for TopicListener {
-    fn listener(&self) -> &Listener<Ipc> {
-        &self.listener
+    fn listener(&self) -> Option<&Listener<Ipc>> {
+        Some(&self.listener)
     }
     fn topic_name(&self) -> &str {
         &self.topic

@@ -82,8 +82,16 @@ pub fn run_wait_loop<K: Copy>(
         .create::<Ipc>()
         .map_err(|e| IpcError::port("waitset", "create waitset", e))?;
     let mut guards = Vec::with_capacity(inputs.len());
+    let mut listeners = Vec::with_capacity(inputs.len());
     for input in inputs {
-        let listener = input.source.listener();
+        let listener = input.source.listener().ok_or_else(|| {
+            IpcError::port(
+                input.source.topic_name(),
+                "attach to waitset",
+                "a polled subscriber has no listener to wait on",
+            )
+        })?;
+        listeners.push(listener);
         let guard = match input.deadline {
             Some(d) => waitset.attach_deadline(listener, d),
             None => waitset.attach_notification(listener),
@@ -115,7 +123,7 @@ pub fn run_wait_loop<K: Copy>(
             if id.has_event_from(guard) {
                 let mut data = false;
                 let mut died = false;
-                if let Err(e) = inputs[i].source.listener().try_wait(|ev| {
+                if let Err(e) = listeners[i].try_wait(|ev| {
                     if ev.id == PUBLISHER_DEAD_EVENT {
                         died = true;
                     } else {

@@ -1,5 +1,6 @@
 //! Frame ports with caller-given delivery settings (a node's own frame topic outside the
-//! pipeline's table) and quiet sends: in one process, real iceoryx2 shared memory.
+//! pipeline's table), quiet sends and polled subscribers: in one process, real iceoryx2
+//! shared memory.
 
 use keepsight_ipc::{IpcError, Participant, RunNamespace, Topic, TopicQos};
 use keepsight_msgs::topics;
@@ -67,9 +68,49 @@ fn quiet_send_delivers_without_waking() {
         // No notification was sent: the listener has nothing pending.
         let mut events = 0;
         keepsight_ipc::Wakeable::listener(&subscriber)
+            .expect("a frame subscriber has a listener")
             .try_wait(|_| events += 1)
             .unwrap();
         assert_eq!(events, 0);
+    }
+    ns.remove_all().unwrap();
+}
+
+#[test]
+fn a_polled_subscriber_receives_everything_and_cannot_be_waited_on() {
+    let (_base, ns) = scratch("polled");
+    {
+        let me = Participant::join(&ns, "observer").unwrap();
+        let publisher = me.publisher(topics::PLANT_STATE).unwrap();
+        let woken = me.subscriber(topics::PLANT_STATE).unwrap();
+        let polled = me.polled_subscriber(topics::PLANT_STATE).unwrap();
+        assert!(keepsight_ipc::Wakeable::listener(&polled).is_none());
+        for seq in 0..5 {
+            let state = keepsight_msgs::PlantState {
+                seq,
+                ..Default::default()
+            };
+            assert_eq!(publisher.send(state).unwrap(), 2);
+        }
+        let mut seqs = Vec::new();
+        assert_eq!(polled.drain(|s| seqs.push(s.seq)).unwrap(), 5);
+        assert_eq!(seqs, vec![0, 1, 2, 3, 4]);
+        // The subscriber with a listener was notified as before.
+        let mut events = 0;
+        keepsight_ipc::Wakeable::listener(&woken)
+            .expect("listener")
+            .try_wait(|_| events += 1)
+            .unwrap();
+        assert!(events > 0);
+        // A polled subscriber is refused as a wait-loop input, naming its topic.
+        let inputs = [keepsight_ipc::WaitInput::new((), &polled)];
+        let err = keepsight_ipc::run_wait_loop(&inputs, None, |_| std::ops::ControlFlow::Break(()))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("plant/state") && err.contains("polled"),
+            "{err}"
+        );
     }
     ns.remove_all().unwrap();
 }

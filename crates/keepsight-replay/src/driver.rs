@@ -149,6 +149,7 @@ fn replay_in(
                 (keepsight_ipc::INCARNATION_ENV.into(), "0".into()),
             ],
             fifo_priority: None,
+            cpu: None,
         };
         let mut child = process::spawn(&launch).map_err(|e| format!("cannot start {name}: {e}"))?;
         let marker = keepsight_runtime::ready_file(ns, name);

@@ -35,6 +35,9 @@ pub struct Launch {
     pub env: Vec<(String, String)>,
     /// SCHED_FIFO priority for the child (`None`: the default scheduler).
     pub fifo_priority: Option<i32>,
+    /// The one CPU the child starts on (`None`: wherever the kernel places it). A service's
+    /// own `supervisor.cpu_affinity` entry, applied once it runs, takes precedence.
+    pub cpu: Option<usize>,
 }
 
 /// Starts `launch` as a child that dies with this process.
@@ -53,9 +56,22 @@ pub fn spawn(launch: &Launch) -> std::io::Result<Child> {
     // SAFETY: only async-signal-safe libc calls between fork and exec.
     let parent = unsafe { libc::getpid() };
     let fifo = launch.fifo_priority;
+    let cpu_set = launch
+        .cpu
+        .filter(|&c| c < libc::CPU_SETSIZE as usize)
+        .map(|cpu| {
+            // SAFETY: a zeroed cpu_set_t is a valid empty set; `cpu` is below CPU_SETSIZE.
+            let mut set: libc::cpu_set_t = unsafe { std::mem::zeroed() };
+            unsafe { libc::CPU_SET(cpu, &mut set) };
+            set
+        });
     unsafe {
         cmd.pre_exec(move || {
             libc::setpgid(0, 0);
+            if let Some(set) = &cpu_set {
+                // Best effort: a CPU this child may not use (a cpuset) leaves its mask as is.
+                libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), set);
+            }
             if let Some(priority) = fifo {
                 let param = libc::sched_param {
                     sched_priority: priority,

@@ -13,6 +13,24 @@ pub fn current() -> Option<SavedMask> {
     (rc == 0).then_some(SavedMask(set))
 }
 
+/// The CPUs the calling thread may run on, in increasing order (empty if the mask cannot
+/// be read).
+pub fn allowed_cpus() -> Vec<usize> {
+    current().map_or_else(Vec::new, |mask| {
+        (0..libc::CPU_SETSIZE as usize)
+            // SAFETY: CPU_ISSET reads within the set for an index below CPU_SETSIZE.
+            .filter(|&c| unsafe { libc::CPU_ISSET(c, &mask.0) })
+            .collect()
+    })
+}
+
+/// The CPU a lockstep run's services share (`supervisor.lockstep_shared_cpu`): one of
+/// `allowed`, chosen by `run_salt` (the supervisor's pid) so that runs started side by side
+/// spread over the CPUs; `None` when there is nothing to choose from.
+pub fn shared_cpu_for_run(allowed: &[usize], run_salt: u32) -> Option<usize> {
+    (!allowed.is_empty()).then(|| allowed[run_salt as usize % allowed.len()])
+}
+
 /// Restores a mask saved by [`current`].
 pub fn restore(mask: &SavedMask) -> std::io::Result<()> {
     // SAFETY: the mask came from sched_getaffinity.
@@ -67,6 +85,29 @@ pub fn running_on() -> Option<usize> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_shared_cpu_is_an_allowed_one_and_runs_spread_over_them() {
+        assert_eq!(shared_cpu_for_run(&[], 7), None);
+        let allowed = [2, 5];
+        let picks: Vec<_> = (0..4)
+            .filter_map(|s| shared_cpu_for_run(&allowed, s))
+            .collect();
+        assert_eq!(picks, vec![2, 5, 2, 5]);
+    }
+
+    #[test]
+    fn the_allowed_cpus_follow_the_mask() {
+        std::thread::spawn(|| {
+            let all = allowed_cpus();
+            assert!(!all.is_empty());
+            assert!(all.windows(2).all(|w| w[0] < w[1]));
+            pin_to(all[all.len() - 1]).unwrap();
+            assert_eq!(allowed_cpus(), vec![all[all.len() - 1]]);
+        })
+        .join()
+        .unwrap();
+    }
 
     #[test]
     fn pins_and_restores_in_a_thread() {

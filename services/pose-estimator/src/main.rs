@@ -32,8 +32,11 @@ fn run(ctx: &ServiceContext) -> Result<(), Failure> {
     opencv::core::set_num_threads(1).map_err(Failure::failed)?;
     // A missing or mismatched goal-features file is bad input.
     let mut source = pose_source_for(&ctx.config).map_err(Failure::bad_input)?;
+    // Commands are drained at each input (they carry their own times), so they need no
+    // listener: one less wake-up of this process, and one less notification for the
+    // controller to send, per frame.
     let commands: Subscriber<VelocityCommand> =
-        ctx.participant.subscriber(topics::CONTROL_COMMAND)?;
+        ctx.participant.polled_subscriber(topics::CONTROL_COMMAND)?;
     let poses: Publisher<PoseEstimate> = ctx.participant.publisher(topics::VISION_POSE)?;
     match source.input() {
         PoseInputTopic::CameraFrame => from_frames(ctx, source.as_mut(), &commands, &poses),
@@ -46,8 +49,6 @@ fn run(ctx: &ServiceContext) -> Result<(), Failure> {
 enum FrameInput {
     /// `camera/frame`.
     Frames,
-    /// `control/command` (the filter's motion input).
-    Commands,
 }
 
 /// The inputs of the ground-truth pose source.
@@ -55,8 +56,6 @@ enum FrameInput {
 enum StateInput {
     /// `plant/state`.
     States,
-    /// `control/command` (the filter's motion input).
-    Commands,
 }
 
 /// Feeds every queued command to the source (its filter).
@@ -92,10 +91,7 @@ fn from_frames(
         "warmed up on the goal view"
     );
     ctx.mark_ready();
-    let inputs = [
-        WaitInput::new(FrameInput::Frames, &frames),
-        WaitInput::new(FrameInput::Commands, commands),
-    ];
+    let inputs = [WaitInput::new(FrameInput::Frames, &frames)];
     try_run_wait_loop(&inputs, None, |wake| {
         match wake {
             Wake::Data(FrameInput::Frames) => {
@@ -111,7 +107,6 @@ fn from_frames(
                     publish(poses, pose)?;
                 }
             }
-            Wake::Data(FrameInput::Commands) => apply_commands(source, commands, timing)?,
             Wake::Deadline(_) | Wake::PublisherDied(_) | Wake::Tick => {}
         }
         Ok::<_, Failure>(ControlFlow::Continue(()))
@@ -126,16 +121,13 @@ fn from_states(
     poses: &Publisher<PoseEstimate>,
 ) -> Result<(), Failure> {
     let timing = ctx.config.scenario.timing;
-    let states: Subscriber<PlantState> = ctx.participant.subscriber(topics::PLANT_STATE)?;
     source.warm_up();
-    ctx.mark_ready();
     match timing {
         // One pose per state: frame k is state k, captured at its plant time.
         Timing::Lockstep => {
-            let inputs = [
-                WaitInput::new(StateInput::States, &states),
-                WaitInput::new(StateInput::Commands, commands),
-            ];
+            let states: Subscriber<PlantState> = ctx.participant.subscriber(topics::PLANT_STATE)?;
+            ctx.mark_ready();
+            let inputs = [WaitInput::new(StateInput::States, &states)];
             try_run_wait_loop(&inputs, None, |wake| {
                 apply_commands(source, commands, timing)?;
                 if wake == Wake::Data(StateInput::States) {
@@ -158,6 +150,10 @@ fn from_states(
         // One pose per camera period from the newest state, frames counted like the
         // realtime camera's.
         Timing::Realtime => {
+            // Read at the camera's rate, never woken by the plant's 1 kHz states.
+            let states: Subscriber<PlantState> =
+                ctx.participant.polled_subscriber(topics::PLANT_STATE)?;
+            ctx.mark_ready();
             let period = Duration::from_nanos(ctx.config.camera.period_ns());
             let mut frame_seq = 0u64;
             try_run_wait_loop::<StateInput, _>(&[], Some(period), |_| {

@@ -31,9 +31,7 @@ use crate::metrics::{ConvergenceThresholds, FinalState, evaluate_final};
 use crate::tuning::cpu_latency::CpuLatencyLimit;
 use fault::{FaultInjector, FaultSpec};
 use keepsight_config::{Config, ConfigError};
-use keepsight_ipc::{
-    LoopExit, Participant, RunNamespace, Wake, monotonic_ns, run_wait_loop, signals,
-};
+use keepsight_ipc::{LoopExit, Participant, RunNamespace, monotonic_ns, run_wait_loop, signals};
 use process::Launch;
 use process_set::ProcessSet;
 use progress::Progress;
@@ -45,7 +43,7 @@ use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 use stop_policy::StopPolicy;
-use taps::Taps;
+use taps::{Tap, Taps};
 
 /// What `keepsight run` was asked to do.
 #[derive(Debug, Clone)]
@@ -175,10 +173,17 @@ fn apply_tuning(config: &Config) -> (AppliedTuning, Option<CpuLatencyLimit>) {
             })
             .ok()
     });
+    let lockstep = config.scenario.timing == keepsight_config::Timing::Lockstep;
     let tuning = AppliedTuning {
         realtime_priority: fifo_priority,
         cpu_latency_limit_us: cpu_latency.as_ref().map(CpuLatencyLimit::limit_us),
         lock_memory: config.supervisor.lock_memory,
+        lockstep_cpu: (lockstep && config.supervisor.lockstep_shared_cpu)
+            .then(|| {
+                let allowed = crate::tuning::affinity::allowed_cpus();
+                crate::tuning::affinity::shared_cpu_for_run(&allowed, std::process::id())
+            })
+            .flatten(),
     };
     (tuning, cpu_latency)
 }
@@ -215,6 +220,8 @@ fn launches(
                     ),
                 ],
                 fifo_priority: tuning.realtime_priority.map(|p| p as i32),
+                // The link is not part of the lockstep chain.
+                cpu: tuning.lockstep_cpu.filter(|_| kind != ServiceKind::Link),
             };
             (kind, launch)
         })
@@ -270,51 +277,56 @@ fn supervise(
     let mut missed_frames = (config.scenario.timing == keepsight_config::Timing::Realtime
         && !file_source)
         .then(|| frames::FrameSchedule::new(config.camera.period_ns()));
-    let exit = run_wait_loop(&taps.inputs(deadline), Some(TICK), |wake| {
-        match wake {
-            Wake::Data(tap) => {
+    let active_taps = taps.active();
+    let mut silence = taps::SilenceWatch::new(deadline, Instant::now());
+    let mut next_tick = Instant::now();
+    let poll = taps::poll_interval(config.scenario.timing);
+    let exit = run_wait_loop::<Tap>(&[], Some(poll), |_poll| {
+        let now = Instant::now();
+        for &tap in &active_taps {
+            let received = taps.drain(tap, &mut recorder, missed_frames.as_mut(), |s, r| {
+                faults.on_state(&processes, s, r.scenario_time_s())
+            });
+            if received > 0 {
                 policy.on_data(tap);
-                taps.drain(tap, &mut recorder, missed_frames.as_mut(), |s, r| {
-                    faults.on_state(&processes, s, r.scenario_time_s())
-                });
+                silence.heard(tap, now);
             }
-            Wake::Tick => {
-                service_manager.progress(recorder.states().len() as u64);
-                if signals::take_suspend_request() {
-                    processes.suspend();
-                    watching_since_ns = monotonic_ns();
-                } else if last_tick.elapsed() >= SUPERVISOR_GAP {
-                    // The supervisor itself did not run for a while (stopped, starved):
-                    // give the services a fresh liveness window.
-                    watching_since_ns = monotonic_ns();
-                }
-                last_tick = Instant::now();
-                let goal_reached = recorder.status.is_some_and(|s| s.goal_reached);
-                let lost = processes.watch(wall_start);
-                hooks.update(processes.service_infos());
-                // The goal or the time limit, when due, is the reason even if a service was
-                // lost on the same tick.
-                stop = policy
-                    .on_tick(goal_reached, recorder.scenario_time_s())
-                    .or(lost);
-                processes.check_heartbeats(hang_timeout_ns, watching_since_ns);
-                progress.show(&recorder, wall_start);
+        }
+        for tap in silence.overdue(now) {
+            recorder.on_deadline_miss(tap);
+            let (in_a_row, stalled) = policy.on_deadline(tap, processes.all_running());
+            if in_a_row == 1 {
+                tracing::warn!(
+                    topic = tap.topic_name(),
+                    deadline_ms = deadline.as_millis() as u64,
+                    "topic missed its deadline"
+                );
             }
-            Wake::Deadline(tap) => {
-                recorder.on_deadline_miss(tap);
-                let (in_a_row, stalled) = policy.on_deadline(tap, processes.all_running());
-                if in_a_row == 1 {
-                    tracing::warn!(
-                        topic = tap.topic_name(),
-                        deadline_ms = deadline.as_millis() as u64,
-                        "topic missed its deadline"
-                    );
-                }
-                stop = stop.or(stalled);
+            stop = stop.or(stalled);
+        }
+        if now >= next_tick {
+            next_tick = now + TICK;
+            service_manager.progress(recorder.states().len() as u64);
+            if signals::take_suspend_request() {
+                processes.suspend();
+                watching_since_ns = monotonic_ns();
+            } else if last_tick.elapsed() >= SUPERVISOR_GAP {
+                // The supervisor itself did not run for a while (stopped, starved):
+                // give the services a fresh liveness window.
+                watching_since_ns = monotonic_ns();
             }
-            Wake::PublisherDied(tap) => {
-                tracing::warn!(topic = tap.topic_name(), "a publisher died");
-            }
+            last_tick = Instant::now();
+            let goal_reached = recorder.status.is_some_and(|s| s.goal_reached);
+            let lost = processes.watch(wall_start);
+            hooks.update(processes.service_infos());
+            // The goal or the time limit, when due, is the reason even if a service was
+            // lost on the same tick.
+            let due = policy
+                .on_tick(goal_reached, recorder.scenario_time_s())
+                .or(lost);
+            stop = stop.or(due);
+            processes.check_heartbeats(hang_timeout_ns, watching_since_ns);
+            progress.show(&recorder, wall_start);
         }
         if stop.is_some() {
             ControlFlow::Break(())

@@ -102,6 +102,8 @@ pub struct AppliedTuning {
     pub cpu_latency_limit_us: Option<u32>,
     /// Every service was asked to lock its memory (`supervisor.lock_memory`).
     pub lock_memory: bool,
+    /// The CPU a lockstep run's services were started on (`supervisor.lockstep_shared_cpu`).
+    pub lockstep_cpu: Option<usize>,
 }
 
 impl Summary {

@@ -1,13 +1,31 @@
-//! The topics the supervisor records, each a named [`Tap`] of the wait loop: plant states,
-//! commands, poses and controller status, and the robot's true pose when a motor emulator
-//! stands in for it (`sim/truth`: the plant's states are then odometry).
+//! The topics the supervisor records, each a named [`Tap`]: plant states, commands, poses
+//! and controller status, and the robot's true pose when a motor emulator stands in for it
+//! (`sim/truth`: the plant's states are then odometry).
+//!
+//! The taps have no listeners: the supervisor drains them every few milliseconds
+//! ([`poll_interval`]) and judges their deadlines itself ([`SilenceWatch`]). A listener
+//! would cost every publisher of the pipeline one more notification per sample, and the
+//! supervisor one wake-up per sample, on the CPUs the pipeline's own hops need; the topics'
+//! queues (`SMALL_MESSAGE_QOS`, 2 048 samples) hold far more than a poll interval's worth.
 
 use crate::run::error::RunError;
 use crate::run::frames::FrameSchedule;
 use crate::run::recorder::Recorder;
-use keepsight_ipc::{IpcError, Participant, Subscriber, WaitInput};
+use keepsight_config::Timing;
+use keepsight_ipc::{IpcError, Participant, Subscriber};
 use keepsight_msgs::{ControlStatus, PlantState, PoseEstimate, VelocityCommand, topics};
-use std::time::Duration;
+use std::collections::BTreeMap;
+use std::time::{Duration, Instant};
+
+/// How often the supervisor drains its taps: every 2 ms in lockstep (a few frames' worth
+/// at thousands of frames per second), every 5 ms in realtime (five of the plant's 1 kHz
+/// states).
+pub fn poll_interval(timing: Timing) -> Duration {
+    match timing {
+        Timing::Lockstep => Duration::from_millis(2),
+        Timing::Realtime => Duration::from_millis(5),
+    }
+}
 
 /// One of the supervisor's inputs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
@@ -56,19 +74,19 @@ impl Taps {
         let failed = RunError::ipc;
         Ok(Taps {
             states: me
-                .subscriber(topics::PLANT_STATE)
+                .polled_subscriber(topics::PLANT_STATE)
                 .map_err(failed("subscribing plant/state"))?,
             commands: me
-                .subscriber(topics::CONTROL_COMMAND)
+                .polled_subscriber(topics::CONTROL_COMMAND)
                 .map_err(failed("subscribing control/command"))?,
             poses: me
-                .subscriber(topics::VISION_POSE)
+                .polled_subscriber(topics::VISION_POSE)
                 .map_err(failed("subscribing vision/pose"))?,
             status: me
-                .subscriber(topics::CONTROL_STATUS)
+                .polled_subscriber(topics::CONTROL_STATUS)
                 .map_err(failed("subscribing control/status"))?,
             truth: emulated
-                .then(|| me.subscriber(topics::SIM_TRUTH))
+                .then(|| me.polled_subscriber(topics::SIM_TRUTH))
                 .transpose()
                 .map_err(failed("subscribing sim/truth"))?,
         })
@@ -83,31 +101,16 @@ impl Taps {
         taps
     }
 
-    /// The wait loop's inputs, each reporting a missed `deadline` (the truth has none: the
-    /// plant's states already watch the robot side).
-    pub fn inputs(&self, deadline: Duration) -> Vec<WaitInput<'_, Tap>> {
-        let mut inputs = vec![
-            WaitInput::with_deadline(Tap::States, &self.states, deadline),
-            WaitInput::with_deadline(Tap::Commands, &self.commands, deadline),
-            WaitInput::with_deadline(Tap::Poses, &self.poses, deadline),
-            WaitInput::with_deadline(Tap::Status, &self.status, deadline),
-        ];
-        if let Some(truth) = &self.truth {
-            inputs.push(WaitInput::new(Tap::Truth, truth));
-        }
-        inputs
-    }
-
     /// Records everything queued on `tap`; every plant state also goes to `on_state`
-    /// (after the recorder has it), every pose to the camera's frame schedule. A failed
-    /// receive is logged with its topic and cause.
+    /// (after the recorder has it), every pose to the camera's frame schedule. Returns how
+    /// many samples there were; a failed receive is logged with its topic and cause.
     pub fn drain(
         &self,
         tap: Tap,
         recorder: &mut Recorder,
         mut frames: Option<&mut FrameSchedule>,
         mut on_state: impl FnMut(&PlantState, &Recorder),
-    ) {
+    ) -> usize {
         let result = match tap {
             Tap::States => self.states.drain(|s| {
                 recorder.on_state(s);
@@ -128,7 +131,7 @@ impl Taps {
                 .as_ref()
                 .map_or(Ok(0), |t| t.drain(|s| recorder.on_truth(s))),
         };
-        log_receive_error(tap.topic_name(), result);
+        log_receive_error(tap.topic_name(), result)
     }
 
     /// Notes in the recorder the samples each subscriber dropped for lacking the run's token.
@@ -145,15 +148,73 @@ impl Taps {
 
 /// Logs a failed receive (an IPC error, not a lost sample) with its topic and cause: the
 /// record may miss what that drain would have delivered, and the log says so.
-fn log_receive_error(topic: &str, result: Result<usize, IpcError>) {
-    if let Err(e) = result {
+fn log_receive_error(topic: &str, result: Result<usize, IpcError>) -> usize {
+    result.unwrap_or_else(|e| {
         tracing::error!(topic, error = %e, "receiving failed; the record may miss samples of this topic");
+        0
+    })
+}
+
+/// The deadlines of the watched taps (every tap but [`Tap::Truth`]: the plant's states
+/// already watch the robot side): a tap silent for `deadline` is overdue, and again after
+/// each further `deadline` of silence, as a wait set's deadline would report it.
+#[derive(Debug, Clone)]
+pub struct SilenceWatch {
+    deadline: Duration,
+    /// When each tap last delivered a sample or was last reported overdue.
+    since: BTreeMap<Tap, Instant>,
+}
+
+impl SilenceWatch {
+    /// Every watched tap counts as heard at `now`.
+    pub fn new(deadline: Duration, now: Instant) -> Self {
+        SilenceWatch {
+            deadline,
+            since: Tap::ALL.iter().map(|&t| (t, now)).collect(),
+        }
+    }
+
+    /// `tap` delivered samples at `now`.
+    pub fn heard(&mut self, tap: Tap, now: Instant) {
+        if let Some(t) = self.since.get_mut(&tap) {
+            *t = now;
+        }
+    }
+
+    /// The taps silent for a whole deadline at `now`; each is reported once per deadline.
+    pub fn overdue(&mut self, now: Instant) -> Vec<Tap> {
+        let deadline = self.deadline;
+        self.since
+            .iter_mut()
+            .filter(|(_, since)| now.saturating_duration_since(**since) >= deadline)
+            .map(|(&tap, since)| {
+                *since = now;
+                tap
+            })
+            .collect()
     }
 }
 
 #[cfg(test)]
 mod tests {
-    use super::Tap;
+    use super::{SilenceWatch, Tap};
+    use std::time::{Duration, Instant};
+
+    #[test]
+    fn a_silent_tap_is_overdue_once_per_deadline_and_a_heard_one_never() {
+        let t0 = Instant::now();
+        let ms = Duration::from_millis;
+        let mut watch = SilenceWatch::new(ms(100), t0);
+        assert!(watch.overdue(t0 + ms(99)).is_empty());
+        watch.heard(Tap::States, t0 + ms(60));
+        watch.heard(Tap::Truth, t0 + ms(60)); // not watched: ignored
+        let late = watch.overdue(t0 + ms(100));
+        assert_eq!(late, vec![Tap::Commands, Tap::Poses, Tap::Status]);
+        // Reported again only after another whole deadline of silence.
+        assert!(watch.overdue(t0 + ms(150)).is_empty());
+        assert_eq!(watch.overdue(t0 + ms(160)), vec![Tap::States]);
+        assert_eq!(watch.overdue(t0 + ms(200)).len(), 3);
+    }
 
     #[test]
     fn every_tap_names_a_distinct_pipeline_topic() {
