@@ -560,6 +560,18 @@ impl FramePublisher {
     /// Loans a `len`-byte frame in shared memory with every byte set to `fill` (e.g. the
     /// background level), for the caller to render or capture into.
     pub fn loan(&self, len: usize, fill: u8) -> Result<FrameLoan<'_>, IpcError> {
+        self.loan_chunk(len, Some(fill))
+    }
+
+    /// Loans a `len`-byte frame without setting its bytes, for a caller that overwrites every
+    /// one of them (a camera source writes every pixel): the bytes are whatever the chunk held
+    /// before (an earlier frame, or the zeros of fresh shared memory), and not clearing them
+    /// saves a pass over the frame (300 KB at 640x480).
+    pub fn loan_for_overwrite(&self, len: usize) -> Result<FrameLoan<'_>, IpcError> {
+        self.loan_chunk(len, None)
+    }
+
+    fn loan_chunk(&self, len: usize, fill: Option<u8>) -> Result<FrameLoan<'_>, IpcError> {
         if len > self.max_frame_bytes {
             return Err(IpcError::FrameTooLarge {
                 topic: self.topic.clone(),
@@ -572,11 +584,14 @@ impl FramePublisher {
             .loan_slice_uninit(len)
             .map_err(|e| IpcError::port(&self.topic, "loan", e))?;
         let payload = uninit.payload_mut();
-        // SAFETY: `payload` is `len` writable bytes; after filling every byte it is initialized.
-        let mut sample = unsafe {
-            core::ptr::write_bytes(payload.as_mut_ptr(), fill, payload.len());
-            uninit.assume_init()
-        };
+        if let Some(fill) = fill {
+            // SAFETY: `payload` is `len` writable bytes.
+            unsafe { core::ptr::write_bytes(payload.as_mut_ptr(), fill, payload.len()) };
+        }
+        // SAFETY: the payload is shared memory the kernel zero-filled when the segment was
+        // created (ftruncate + mmap), and only ever written with bytes since: every byte is
+        // an initialized u8 whether or not it was just filled.
+        let mut sample = unsafe { uninit.assume_init() };
         *sample.user_header_mut() = FrameUserHeader {
             origin: self.origin,
             frame: FrameHeader::default(),

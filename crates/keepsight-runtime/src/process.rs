@@ -110,11 +110,14 @@ pub fn stop(child: &mut Child, grace: Duration) -> Option<ExitStatus> {
     // A stopped child (SIGSTOP, Ctrl-Z, hung) acts on SIGTERM only once continued.
     signal(child, libc::SIGCONT);
     let deadline = Instant::now() + grace;
+    // A service exits within a millisecond or two of SIGTERM: look soon, then less often.
+    let mut pause = Duration::from_micros(200);
     while Instant::now() < deadline {
         if let Ok(Some(status)) = child.try_wait() {
             return Some(status);
         }
-        std::thread::sleep(Duration::from_millis(5));
+        std::thread::sleep(pause);
+        pause = (pause * 2).min(Duration::from_millis(5));
     }
     let _ = child.kill();
     child.wait().ok()

@@ -2,8 +2,8 @@
 //! noise, rounding and clipping to 8 bits (docs/control.md §7).
 //!
 //! Background pixels far from every spot all have the same distribution, so their values are
-//! drawn once (exact Poisson + Gaussian) into a table of independent samples at
-//! construction; each frame copies a contiguous stretch of it starting at a random offset.
+//! drawn once (by inverse transform of that exact distribution, see [`distribution`]) into a
+//! table of independent samples at construction; each frame copies a contiguous stretch of it starting at a random offset.
 //! Within a frame every background pixel is therefore an independent draw of the exact
 //! distribution; across frames the far background repeats shifted.
 //!
@@ -19,6 +19,9 @@ use keepsight_config::SyntheticCameraConfig;
 use rand::Rng;
 use rand::rngs::StdRng;
 use rand_distr::{Distribution, Normal, Poisson};
+
+pub mod distribution;
+pub use distribution::PixelDistribution;
 
 /// Per-pixel noise model.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -153,9 +156,8 @@ impl BackgroundTable {
         rng: &mut StdRng,
     ) -> Self {
         let frame_px = width_px as usize * height_px as usize;
-        let samples = (0..2 * frame_px)
-            .map(|_| noise.sample(background_dn, rng))
-            .collect();
+        let pixel = PixelDistribution::new(noise, background_dn);
+        let samples = (0..2 * frame_px).map(|_| pixel.sample(rng)).collect();
         BackgroundTable { samples, frame_px }
     }
 

@@ -46,7 +46,7 @@ impl Output<'_> {
         source: &mut dyn FrameSource,
         input: FrameInput<'_>,
     ) -> Result<Option<u64>, Failure> {
-        let mut loan = self.frames.loan(self.frame_bytes, source.fill_dn())?;
+        let mut loan = self.frames.loan_for_overwrite(self.frame_bytes)?;
         let Some(header) = source
             .next_frame(input, loan.pixels_mut(), self.width_px)
             .map_err(Failure::failed)?

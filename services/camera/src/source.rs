@@ -41,7 +41,8 @@ pub struct FrameInput<'a> {
 /// A camera backend: writes one Gray8 frame per call into a caller-provided buffer (the
 /// loaned shared-memory slice in the service).
 pub trait FrameSource {
-    /// Writes the next frame into `dst` (rows `stride_bytes` apart) and returns its header
+    /// Writes the next frame into `dst` (rows `stride_bytes` apart; every byte of `dst`,
+    /// which holds an earlier frame's bytes on entry) and returns its header
     /// (`publish_time_ns` left for the wiring); `None` when the source has ended, or has
     /// nothing to render from yet.
     fn next_frame(
@@ -54,12 +55,6 @@ pub trait FrameSource {
     /// What triggers this source's frames in a run with `timing` and the configured camera
     /// period (`camera.fps`).
     fn trigger(&self, timing: Timing, period: Duration) -> FrameTrigger;
-
-    /// The pixel value a loaned buffer starts with (the source overwrites every pixel, so
-    /// only the fill cost differs).
-    fn fill_dn(&self) -> u8 {
-        0
-    }
 }
 
 impl FrameSource for SyntheticCamera {
@@ -81,10 +76,6 @@ impl FrameSource for SyntheticCamera {
             Timing::Lockstep => FrameTrigger::EachPlantState,
             Timing::Realtime => FrameTrigger::Period(period),
         }
-    }
-
-    fn fill_dn(&self) -> u8 {
-        self.background_fill_dn()
     }
 }
 

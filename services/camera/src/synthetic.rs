@@ -172,11 +172,6 @@ impl SyntheticCamera {
         }
     }
 
-    /// The background level as a pixel value (what a loaned buffer is best filled with).
-    pub fn background_fill_dn(&self) -> u8 {
-        self.settings.background_dn.round().clamp(0.0, 255.0) as u8
-    }
-
     /// The camera model frames are rendered with.
     pub fn intrinsics(&self) -> &CameraIntrinsics {
         &self.intrinsics
