@@ -19,7 +19,7 @@
 
 use crate::{CameraError, FrameInput, FrameSource, FrameTrigger};
 use keepsight_config::CameraBackend;
-use keepsight_ipc::{FramePublisher, Subscriber, WaitInput, Wake, monotonic_ns, try_run_wait_loop};
+use keepsight_ipc::{FrameLoan, FramePublisher, Subscriber, WaitInput, Wake, monotonic_ns, try_run_wait_loop};
 use keepsight_msgs::{FrameHeader, PlantState, PoseEstimate, topics};
 use keepsight_runtime::{Failure, ServiceContext};
 use std::ops::ControlFlow;
@@ -46,7 +46,29 @@ impl Output<'_> {
         source: &mut dyn FrameSource,
         input: FrameInput<'_>,
     ) -> Result<Option<u64>, Failure> {
+        let loan = self.frames.loan_for_overwrite(self.frame_bytes)?;
+        self.publish_in(loan, source, input)
+    }
+
+    /// Loans the buffer of frame `seq` and has the source prepare it ahead of the capture
+    /// (a camera on a period does this right after publishing the frame before, while its
+    /// working set is warm, so at the capture only the pose-dependent part is left).
+    fn prepare(&self, source: &mut dyn FrameSource, seq: u64) -> Result<FrameLoan<'_>, Failure> {
         let mut loan = self.frames.loan_for_overwrite(self.frame_bytes)?;
+        source
+            .prepare(seq, loan.pixels_mut(), self.width_px)
+            .map_err(Failure::failed)?;
+        Ok(loan)
+    }
+
+    /// Has the source complete the frame in `loan` and publishes it; as
+    /// [`Output::publish_next`].
+    fn publish_in(
+        &self,
+        mut loan: FrameLoan<'_>,
+        source: &mut dyn FrameSource,
+        input: FrameInput<'_>,
+    ) -> Result<Option<u64>, Failure> {
         let Some(header) = source
             .next_frame(input, loan.pixels_mut(), self.width_px)
             .map_err(Failure::failed)?
@@ -90,9 +112,14 @@ pub fn serve(
     } else {
         topics::PLANT_STATE
     };
-    let states: Option<Subscriber<PlantState>> = match cfg.camera.backend {
-        CameraBackend::Synthetic => Some(ctx.participant.subscriber(pose_topic)?),
-        CameraBackend::Device | CameraBackend::File => None,
+    // Woken by each state only when each state triggers a frame; on a camera period the
+    // newest state is read at the frame, and the plant's 1 kHz states wake nobody.
+    let states: Option<Subscriber<PlantState>> = match (cfg.camera.backend, trigger) {
+        (CameraBackend::Synthetic, FrameTrigger::EachPlantState) => {
+            Some(ctx.participant.subscriber(pose_topic)?)
+        }
+        (CameraBackend::Synthetic, _) => Some(ctx.participant.polled_subscriber(pose_topic)?),
+        (CameraBackend::Device | CameraBackend::File, _) => None,
     };
     let poses: Option<Subscriber<PoseEstimate>> = match trigger {
         FrameTrigger::PoseOfPrevious => Some(ctx.participant.subscriber(topics::VISION_POSE)?),
@@ -152,6 +179,8 @@ pub fn serve(
                 tracing::info!(frames = seq, "source ended or stopped");
                 return Ok(());
             }
+            // The next frame's buffer, prepared while waiting for its capture.
+            let mut prepared: Option<FrameLoan<'_>> = None;
             try_run_wait_loop::<(), _>(&[], Some(period), |_| {
                 if let Some(states) = &states {
                     states.drain(|s| latest = Some(*s))?;
@@ -159,14 +188,19 @@ pub fn serve(
                         return Ok(ControlFlow::Continue(()));
                     }
                 }
+                let loan = match prepared.take() {
+                    Some(loan) => loan,
+                    None => out.prepare(source, seq)?,
+                };
                 let input = FrameInput {
                     seq,
                     capture_time_ns: monotonic_ns(),
                     state: latest.as_ref(),
                 };
-                Ok::<_, Failure>(match out.publish_next(source, input)? {
+                Ok::<_, Failure>(match out.publish_in(loan, source, input)? {
                     Some(_) => {
                         seq += 1;
+                        prepared = Some(out.prepare(source, seq)?);
                         ControlFlow::Continue(())
                     }
                     None => ControlFlow::Break(()),

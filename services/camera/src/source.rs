@@ -55,6 +55,14 @@ pub trait FrameSource {
     /// What triggers this source's frames in a run with `timing` and the configured camera
     /// period (`camera.fps`).
     fn trigger(&self, timing: Timing, period: Duration) -> FrameTrigger;
+
+    /// Prepares frame `seq` in `dst` ahead of its capture, as far as that does not depend
+    /// on what is captured (the synthetic camera writes the background); the next
+    /// [`FrameSource::next_frame`] of `seq` into the same buffer completes it. Nothing by
+    /// default.
+    fn prepare(&mut self, _seq: u64, _dst: &mut [u8], _stride_bytes: u32) -> Result<(), CameraError> {
+        Ok(())
+    }
 }
 
 impl FrameSource for SyntheticCamera {
@@ -76,6 +84,10 @@ impl FrameSource for SyntheticCamera {
             Timing::Lockstep => FrameTrigger::EachPlantState,
             Timing::Realtime => FrameTrigger::Period(period),
         }
+    }
+
+    fn prepare(&mut self, seq: u64, dst: &mut [u8], stride_bytes: u32) -> Result<(), CameraError> {
+        self.prepare_background(seq, dst, stride_bytes)
     }
 }
 

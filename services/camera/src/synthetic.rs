@@ -121,6 +121,25 @@ pub struct SyntheticCamera {
     spots: Vec<Spot>,
     mean_dn: Vec<f64>,
     owned: Vec<u8>,
+    /// The frame whose background is already in a buffer ([`SyntheticCamera::prepare_background`]).
+    prepared: Option<Prepared>,
+}
+
+/// A background written ahead of its frame's capture.
+#[derive(Debug, Clone)]
+struct Prepared {
+    /// The frame.
+    seq: u64,
+    /// Which buffer holds it (address, length and stride).
+    buffer: (usize, usize, u32),
+    /// The frame's random stream after the background.
+    rng: StdRng,
+}
+
+impl Prepared {
+    fn buffer_id(dst: &[u8], stride_bytes: u32) -> (usize, usize, u32) {
+        (dst.as_ptr() as usize, dst.len(), stride_bytes)
+    }
 }
 
 impl SyntheticCamera {
@@ -169,6 +188,7 @@ impl SyntheticCamera {
             spots: Vec::new(),
             mean_dn: Vec::new(),
             owned: Vec::new(),
+            prepared: None,
         }
     }
 
@@ -198,8 +218,11 @@ impl SyntheticCamera {
     ) -> Result<RenderedFrame, CameraError> {
         let (w, h) = (self.intrinsics.width_px, self.intrinsics.height_px);
         check_gray_buffer(dst.len(), w, h, stride_bytes)?;
-        let mut rng = StdRng::seed_from_u64(mix_seed(self.seed, request.seq));
-        self.background.fill(dst, w, h, stride_bytes, &mut rng);
+        let prepared = self.prepared.take();
+        let mut rng = match prepared {
+            Some(p) if p.seq == request.seq && p.buffer == Prepared::buffer_id(dst, stride_bytes) => p.rng,
+            _ => self.fill_background(request.seq, dst, stride_bytes),
+        };
         let mut stream = NormalStream::new(rng.random());
 
         let sub_poses = self.exposure_sub_poses(request);
@@ -229,6 +252,36 @@ impl SyntheticCamera {
             leds_px,
             distractors_in_image,
         })
+    }
+
+    /// Fills `dst` with the background of frame `seq` ahead of its capture: the background
+    /// does not depend on the robot's pose, so a camera on a period writes it while it waits
+    /// and [`SyntheticCamera::render_into`] of frame `seq` into the same buffer then draws
+    /// only what does (the LED spots). The frame is exactly the one rendered in one go.
+    pub fn prepare_background(
+        &mut self,
+        seq: u64,
+        dst: &mut [u8],
+        stride_bytes: u32,
+    ) -> Result<(), CameraError> {
+        let (w, h) = (self.intrinsics.width_px, self.intrinsics.height_px);
+        check_gray_buffer(dst.len(), w, h, stride_bytes)?;
+        let rng = self.fill_background(seq, dst, stride_bytes);
+        self.prepared = Some(Prepared {
+            seq,
+            buffer: Prepared::buffer_id(dst, stride_bytes),
+            rng,
+        });
+        Ok(())
+    }
+
+    /// Writes frame `seq`'s background into `dst`; returns the frame's random stream after
+    /// it (the spots' noise comes next).
+    fn fill_background(&self, seq: u64, dst: &mut [u8], stride_bytes: u32) -> StdRng {
+        let (w, h) = (self.intrinsics.width_px, self.intrinsics.height_px);
+        let mut rng = StdRng::seed_from_u64(mix_seed(self.seed, seq));
+        self.background.fill(dst, w, h, stride_bytes, &mut rng);
+        rng
     }
 
     /// The camera node's step: renders frame `seq` (captured at `capture_time_ns`) of the

@@ -45,7 +45,12 @@ fn main() -> ExitCode {
 fn run(ctx: &ServiceContext) -> Result<(), Failure> {
     let cfg = &ctx.config;
     let states = ctx.participant.publisher(topics::PLANT_STATE)?;
-    let commands = ctx.participant.subscriber(topics::CONTROL_COMMAND)?;
+    // In realtime the plant reads the newest command at each step (its 1 kHz tick), so a
+    // command wakes nobody: the controller's hop ends with its publish.
+    let commands = match cfg.scenario.timing {
+        Timing::Lockstep => ctx.participant.subscriber(topics::CONTROL_COMMAND)?,
+        Timing::Realtime => ctx.participant.polled_subscriber(topics::CONTROL_COMMAND)?,
+    };
     ctx.mark_ready();
     let exit = match cfg.scenario.timing {
         Timing::Lockstep => {
@@ -169,13 +174,11 @@ fn realtime(
     let Ok(mut last) = drive.read(t0);
     publish(states, node.state(&last, t0), true)?;
     let mut last_step = 0u64;
-    try_run_wait_loop(&[WaitInput::new((), commands)], Some(step), |wake| {
+    try_run_wait_loop::<(), _>(&[], Some(step), |wake| {
         let now = monotonic_ns();
         match wake {
-            Wake::Data(()) => {
-                commands.drain(|c| node.on_command(c, now))?;
-            }
             Wake::Tick => {
+                commands.drain(|c| node.on_command(c, now))?;
                 let steps = now.saturating_sub(t0) / step_ns;
                 if steps > last_step {
                     let (mut state, reading, _) = node.cycle(&mut drive, now, &last);
@@ -188,7 +191,7 @@ fn realtime(
                     publish(states, state, wake)?;
                 }
             }
-            Wake::Deadline(()) | Wake::PublisherDied(()) => {}
+            Wake::Data(()) | Wake::Deadline(()) | Wake::PublisherDied(()) => {}
         }
         Ok(ControlFlow::Continue(()))
     })

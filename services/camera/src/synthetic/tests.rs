@@ -62,6 +62,32 @@ fn frames_are_reproducible_per_seed_and_sequence() {
 }
 
 #[test]
+fn a_frame_prepared_ahead_is_the_frame_rendered_in_one_go() {
+    let config = Config::default();
+    let (w, h) = (config.camera.width_px, config.camera.height_px);
+    let mut whole = SyntheticCamera::new(&config);
+    let (_, expected) = whole.render_owned(&request(7, goal_pose()));
+    let expected = expected.to_vec();
+
+    let mut cam = SyntheticCamera::new(&config);
+    let mut buf = vec![0u8; (w * h) as usize];
+    cam.prepare_background(7, &mut buf, w).unwrap();
+    assert_ne!(buf, expected, "the spots are not drawn yet");
+    cam.render_into(&request(7, goal_pose()), &mut buf, w).unwrap();
+    assert_eq!(buf, expected);
+
+    // Prepared for another frame, or in another buffer: rendered in full, still exact.
+    let mut buf = vec![0u8; (w * h) as usize];
+    cam.prepare_background(6, &mut buf, w).unwrap();
+    cam.render_into(&request(7, goal_pose()), &mut buf, w).unwrap();
+    assert_eq!(buf, expected);
+    let mut other = vec![0u8; (w * h) as usize];
+    cam.prepare_background(7, &mut buf, w).unwrap();
+    cam.render_into(&request(7, goal_pose()), &mut other, w).unwrap();
+    assert_eq!(other, expected);
+}
+
+#[test]
 fn spots_are_centred_on_the_projected_leds_and_header_carries_truth() {
     let config = Config::default();
     let mut cam = SyntheticCamera::new(&config);
