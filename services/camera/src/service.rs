@@ -19,7 +19,9 @@
 
 use crate::{CameraError, FrameInput, FrameSource, FrameTrigger};
 use keepsight_config::CameraBackend;
-use keepsight_ipc::{FrameLoan, FramePublisher, Subscriber, WaitInput, Wake, monotonic_ns, try_run_wait_loop};
+use keepsight_ipc::{
+    FrameLoan, FramePublisher, Subscriber, WaitInput, Wake, monotonic_ns, try_run_wait_loop,
+};
 use keepsight_msgs::{FrameHeader, PlantState, PoseEstimate, topics};
 use keepsight_runtime::{Failure, ServiceContext};
 use std::ops::ControlFlow;
@@ -154,58 +156,38 @@ pub fn serve(
             })?;
         }
         FrameTrigger::Period(period) => {
-            // A recording plays at once, its own rate kept against drift on the wall clock.
-            if states.is_none() {
-                let mut next = Instant::now();
-                loop {
+            // Paced on a fine timer (absolute deadlines, so no drift): the wait set's
+            // millisecond timeouts put up to a millisecond of jitter on every capture. A
+            // recording plays at its own rate the same way.
+            let mut next = Instant::now();
+            // The next frame's buffer, prepared while waiting for its capture.
+            let mut prepared: Option<FrameLoan<'_>> = None;
+            loop {
+                if let Some(states) = &states {
+                    states.drain(|s| latest = Some(*s))?;
+                }
+                if states.is_none() || latest.is_some() {
+                    let loan = match prepared.take() {
+                        Some(loan) => loan,
+                        None => out.prepare(source, seq)?,
+                    };
                     let input = FrameInput {
                         seq,
                         capture_time_ns: monotonic_ns(),
-                        state: None,
+                        state: latest.as_ref(),
                     };
-                    if out.publish_next(source, input)?.is_none() {
+                    if out.publish_in(loan, source, input)?.is_none() {
                         break;
                     }
                     seq += 1;
-                    next += period;
-                    let wait = next.saturating_duration_since(Instant::now());
-                    // A sleep interrupted by a signal resumes (std retries EINTR); only a
-                    // stop signal ends the playback.
-                    std::thread::sleep(wait);
-                    if terminated(ctx) {
-                        break;
-                    }
+                    prepared = Some(out.prepare(source, seq)?);
                 }
-                tracing::info!(frames = seq, "source ended or stopped");
-                return Ok(());
+                next = sleep_until_next(next, period);
+                if terminated(ctx) {
+                    break;
+                }
             }
-            // The next frame's buffer, prepared while waiting for its capture.
-            let mut prepared: Option<FrameLoan<'_>> = None;
-            try_run_wait_loop::<(), _>(&[], Some(period), |_| {
-                if let Some(states) = &states {
-                    states.drain(|s| latest = Some(*s))?;
-                    if latest.is_none() {
-                        return Ok(ControlFlow::Continue(()));
-                    }
-                }
-                let loan = match prepared.take() {
-                    Some(loan) => loan,
-                    None => out.prepare(source, seq)?,
-                };
-                let input = FrameInput {
-                    seq,
-                    capture_time_ns: monotonic_ns(),
-                    state: latest.as_ref(),
-                };
-                Ok::<_, Failure>(match out.publish_in(loan, source, input)? {
-                    Some(_) => {
-                        seq += 1;
-                        prepared = Some(out.prepare(source, seq)?);
-                        ControlFlow::Continue(())
-                    }
-                    None => ControlFlow::Break(()),
-                })
-            })?;
+            tracing::info!(frames = seq, "source ended or stopped");
         }
         FrameTrigger::Blocking => {
             while !terminated(ctx) {
@@ -243,6 +225,19 @@ pub fn serve(
 }
 
 /// Whether SIGINT/SIGTERM arrived (checked between blocking reads).
+/// Sleeps until `last + period` (a sleep interrupted by a signal resumes; std retries
+/// EINTR) and returns that time; after a stall longer than a period (SIGSTOP, a debugger)
+/// the schedule restarts from now instead of bursting the missed frames.
+fn sleep_until_next(last: Instant, period: Duration) -> Instant {
+    let now = Instant::now();
+    let next = last + period;
+    if next + period < now {
+        return now;
+    }
+    std::thread::sleep(next.saturating_duration_since(now));
+    next
+}
+
 fn terminated(_ctx: &ServiceContext) -> bool {
     keepsight_ipc::heartbeat::beat();
     keepsight_ipc::signals::stop_requested()

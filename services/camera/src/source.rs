@@ -60,7 +60,12 @@ pub trait FrameSource {
     /// on what is captured (the synthetic camera writes the background); the next
     /// [`FrameSource::next_frame`] of `seq` into the same buffer completes it. Nothing by
     /// default.
-    fn prepare(&mut self, _seq: u64, _dst: &mut [u8], _stride_bytes: u32) -> Result<(), CameraError> {
+    fn prepare(
+        &mut self,
+        _seq: u64,
+        _dst: &mut [u8],
+        _stride_bytes: u32,
+    ) -> Result<(), CameraError> {
         Ok(())
     }
 }

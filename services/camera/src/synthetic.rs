@@ -220,7 +220,11 @@ impl SyntheticCamera {
         check_gray_buffer(dst.len(), w, h, stride_bytes)?;
         let prepared = self.prepared.take();
         let mut rng = match prepared {
-            Some(p) if p.seq == request.seq && p.buffer == Prepared::buffer_id(dst, stride_bytes) => p.rng,
+            Some(p)
+                if p.seq == request.seq && p.buffer == Prepared::buffer_id(dst, stride_bytes) =>
+            {
+                p.rng
+            }
             _ => self.fill_background(request.seq, dst, stride_bytes),
         };
         let mut stream = NormalStream::new(rng.random());

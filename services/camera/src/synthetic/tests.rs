@@ -73,17 +73,20 @@ fn a_frame_prepared_ahead_is_the_frame_rendered_in_one_go() {
     let mut buf = vec![0u8; (w * h) as usize];
     cam.prepare_background(7, &mut buf, w).unwrap();
     assert_ne!(buf, expected, "the spots are not drawn yet");
-    cam.render_into(&request(7, goal_pose()), &mut buf, w).unwrap();
+    cam.render_into(&request(7, goal_pose()), &mut buf, w)
+        .unwrap();
     assert_eq!(buf, expected);
 
     // Prepared for another frame, or in another buffer: rendered in full, still exact.
     let mut buf = vec![0u8; (w * h) as usize];
     cam.prepare_background(6, &mut buf, w).unwrap();
-    cam.render_into(&request(7, goal_pose()), &mut buf, w).unwrap();
+    cam.render_into(&request(7, goal_pose()), &mut buf, w)
+        .unwrap();
     assert_eq!(buf, expected);
     let mut other = vec![0u8; (w * h) as usize];
     cam.prepare_background(7, &mut buf, w).unwrap();
-    cam.render_into(&request(7, goal_pose()), &mut other, w).unwrap();
+    cam.render_into(&request(7, goal_pose()), &mut other, w)
+        .unwrap();
     assert_eq!(other, expected);
 }
 
