@@ -187,7 +187,6 @@ pub fn serve(
                     break;
                 }
             }
-            tracing::info!(frames = seq, "source ended or stopped");
         }
         FrameTrigger::Blocking => {
             while !terminated(ctx) {
@@ -224,20 +223,31 @@ pub fn serve(
     Ok(())
 }
 
-/// Whether SIGINT/SIGTERM arrived (checked between blocking reads).
-/// Sleeps until `last + period` (a sleep interrupted by a signal resumes; std retries
-/// EINTR) and returns that time; after a stall longer than a period (SIGSTOP, a debugger)
-/// the schedule restarts from now instead of bursting the missed frames.
+/// Longest single sleep of the paced loop: bounds how late a stop signal is noticed and
+/// keeps the heartbeat going at low frame rates (as the wait loop's `MAX_BLOCK` does).
+const MAX_SLEEP: Duration = Duration::from_millis(50);
+
+/// Sleeps until `last + period` and returns that time, or returns early when a stop signal
+/// arrives (a sleep interrupted by another signal resumes; std retries EINTR). After a stall
+/// longer than a period (SIGSTOP, a debugger) the schedule restarts from now instead of
+/// bursting the missed frames.
 fn sleep_until_next(last: Instant, period: Duration) -> Instant {
     let now = Instant::now();
     let next = last + period;
     if next + period < now {
         return now;
     }
-    std::thread::sleep(next.saturating_duration_since(now));
-    next
+    loop {
+        let left = next.saturating_duration_since(Instant::now());
+        if left.is_zero() || keepsight_ipc::signals::stop_requested() {
+            return next;
+        }
+        std::thread::sleep(left.min(MAX_SLEEP));
+        keepsight_ipc::heartbeat::beat();
+    }
 }
 
+/// Whether SIGINT/SIGTERM arrived (checked between blocking reads).
 fn terminated(_ctx: &ServiceContext) -> bool {
     keepsight_ipc::heartbeat::beat();
     keepsight_ipc::signals::stop_requested()
