@@ -343,3 +343,31 @@ fn a_hung_controller_in_lockstep_is_restarted_within_seconds() {
     assert!(wall < Duration::from_secs(40), "took {wall:?}");
     assert_clean(&sb);
 }
+
+#[test]
+fn a_camera_at_half_a_frame_per_second_is_not_taken_for_hung_and_stops_at_once() {
+    let sb = Sandbox::new();
+    // Two seconds between frames: four times the shortest hang timeout.
+    let run = spawn_run(&sb, "slow", &[REALTIME, "camera.fps=0.5"]);
+    let sup = run.child.id() as i32;
+    wait_ready(&sb, "plant");
+    std::thread::sleep(Duration::from_millis(4_500));
+    let asked = Instant::now();
+    kill(sup, libc::SIGTERM);
+    let (code, stderr, dir) = run.finish();
+    // The camera was mid-sleep: it noticed the stop within its 50 ms slices, not after the
+    // rest of its 2 s period (nor after the supervisor's 3 s grace and SIGKILL).
+    assert!(
+        asked.elapsed() < Duration::from_millis(1_500),
+        "stop took {:?}",
+        asked.elapsed()
+    );
+    assert_eq!(code, Some(143), "{stderr}");
+    let s = summary(&dir);
+    assert_eq!(
+        s["restarts"], 0,
+        "a slow camera is not hung: {s:#}\n{stderr}"
+    );
+    assert_eq!(s["stop_reason"], "interrupted", "{s:#}");
+    assert_clean(&sb);
+}
