@@ -42,7 +42,7 @@ fn assert_stops_within(service: &str, max_stop_ms: f64) {
     let s = kill_and_recover(service);
     let latency = s["max_stop_latency_ms"]
         .as_f64()
-        .expect("the robot stopped");
+        .unwrap_or_else(|| panic!("{service}: the robot never stood still: {s:#}"));
     assert!(
         latency <= max_stop_ms,
         "{service}: stopped {latency} ms after the kill"

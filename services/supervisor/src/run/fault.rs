@@ -93,8 +93,11 @@ pub fn parse_fault(text: &str, config: &Config) -> Result<FaultSpec, ConfigError
 /// A fault in flight.
 struct ActiveFault {
     spec: FaultSpec,
-    /// Plant time of the kill.
+    /// Plant time of the kill: the newest state the supervisor had when it killed (see
+    /// [`FaultInjector::batch_done`]).
     fired_at_ns: Option<u64>,
+    /// Killed while a batch of states was being drained; `fired_at_ns` is set at its end.
+    killed: bool,
     /// Plant time from the kill to the first state at standstill, ms.
     stopped_after_ms: Option<f64>,
     /// A command computed from a frame captured after the kill was applied before the
@@ -120,6 +123,8 @@ impl ActiveFault {
 /// Fires the run's faults at their scenario times and follows their outcome.
 pub struct FaultInjector {
     faults: Vec<ActiveFault>,
+    /// Plant time of the newest state seen.
+    last_state_ns: Option<u64>,
     /// `motor/fault`, when a link fault is to be injected.
     motor: Option<Publisher<MotorFault>>,
     link_outage_ns: u64,
@@ -134,6 +139,7 @@ impl FaultInjector {
         link_outage_s: f64,
     ) -> Self {
         FaultInjector {
+            last_state_ns: None,
             motor,
             link_outage_ns: (link_outage_s * 1e9).round() as u64,
             faults: specs
@@ -141,6 +147,7 @@ impl FaultInjector {
                 .map(|&spec| ActiveFault {
                     spec,
                     fired_at_ns: None,
+                    killed: false,
                     stopped_after_ms: None,
                     resumed_without_stop: false,
                 })
@@ -155,7 +162,7 @@ impl FaultInjector {
         for f in self
             .faults
             .iter_mut()
-            .filter(|f| f.fired_at_ns.is_none() && t_s >= f.spec.at_s)
+            .filter(|f| !f.killed && t_s >= f.spec.at_s)
         {
             let fired = match f.spec.target {
                 FaultTarget::Kill(service) => processes.signal(service, libc::SIGKILL),
@@ -169,12 +176,28 @@ impl FaultInjector {
                 }),
             };
             if fired {
-                f.fired_at_ns = Some(state.time_ns);
+                f.killed = true;
                 tracing::warn!(target = f.spec.target.name(), at_s = t_s, "fault injected");
             }
         }
+        self.last_state_ns = Some(state.time_ns);
         for f in self.faults.iter_mut() {
             f.observe(state);
+        }
+    }
+
+    /// After each drain of the plant's states. The supervisor reads them in batches (every
+    /// few milliseconds), so states still queued behind the one that fired a kill were
+    /// published before the kill landed: the kill's plant time is the newest state of the
+    /// batch, and only later states tell what the kill did (a frame captured in between
+    /// would otherwise count as one captured after the kill).
+    pub fn batch_done(&mut self) {
+        for f in self
+            .faults
+            .iter_mut()
+            .filter(|f| f.killed && f.fired_at_ns.is_none())
+        {
+            f.fired_at_ns = self.last_state_ns;
         }
     }
 
@@ -185,7 +208,7 @@ impl FaultInjector {
             .map(|f| FaultReport {
                 service: f.spec.target.name().to_owned(),
                 at_s: f.spec.at_s,
-                fired: f.fired_at_ns.is_some(),
+                fired: f.killed,
                 fired_at_ns: f.fired_at_ns,
                 stop_latency_ms: f.stopped_after_ms,
                 resumed_without_stop: f.resumed_without_stop,

@@ -292,6 +292,7 @@ fn supervise(
                 silence.heard(tap, now);
             }
         }
+        faults.batch_done();
         for tap in silence.overdue(now) {
             recorder.on_deadline_miss(tap);
             let (in_a_row, stalled) = policy.on_deadline(tap, processes.all_running());
