@@ -93,8 +93,9 @@ pub fn parse_fault(text: &str, config: &Config) -> Result<FaultSpec, ConfigError
 /// A fault in flight.
 struct ActiveFault {
     spec: FaultSpec,
-    /// Plant time of the kill: the newest state the supervisor had when it killed (see
-    /// [`FaultInjector::batch_done`]).
+    /// Time of the kill: in realtime the clock reading at the kill (CLOCK_MONOTONIC, the
+    /// clock of the plant's and the camera's stamps); in lockstep the plant time of the
+    /// newest state the supervisor had when it killed (see [`FaultInjector::batch_done`]).
     fired_at_ns: Option<u64>,
     /// Killed while a batch of states was being drained; `fired_at_ns` is set at its end.
     killed: bool,
@@ -125,6 +126,8 @@ pub struct FaultInjector {
     faults: Vec<ActiveFault>,
     /// Plant time of the newest state seen.
     last_state_ns: Option<u64>,
+    /// A realtime run: stamps are CLOCK_MONOTONIC.
+    realtime: bool,
     /// `motor/fault`, when a link fault is to be injected.
     motor: Option<Publisher<MotorFault>>,
     link_outage_ns: u64,
@@ -132,14 +135,16 @@ pub struct FaultInjector {
 
 impl FaultInjector {
     /// The faults to inject, none fired yet; `motor` publishes the link faults (an outage of
-    /// `link_outage_s`).
+    /// `link_outage_s`); `realtime` for a realtime run.
     pub fn new(
         specs: &[FaultSpec],
         motor: Option<Publisher<MotorFault>>,
         link_outage_s: f64,
+        realtime: bool,
     ) -> Self {
         FaultInjector {
             last_state_ns: None,
+            realtime,
             motor,
             link_outage_ns: (link_outage_s * 1e9).round() as u64,
             faults: specs
@@ -177,6 +182,9 @@ impl FaultInjector {
             };
             if fired {
                 f.killed = true;
+                if self.realtime {
+                    f.fired_at_ns = Some(keepsight_ipc::monotonic_ns());
+                }
                 tracing::warn!(target = f.spec.target.name(), at_s = t_s, "fault injected");
             }
         }
@@ -188,9 +196,10 @@ impl FaultInjector {
 
     /// After each drain of the plant's states. The supervisor reads them in batches (every
     /// few milliseconds), so states still queued behind the one that fired a kill were
-    /// published before the kill landed: the kill's plant time is the newest state of the
-    /// batch, and only later states tell what the kill did (a frame captured in between
-    /// would otherwise count as one captured after the kill).
+    /// published before the kill landed: in lockstep the kill's plant time is the newest
+    /// state of the batch, and only later states tell what the kill did (a frame captured
+    /// in between would otherwise count as one captured after the kill). Realtime kills are
+    /// stamped with the clock at once.
     pub fn batch_done(&mut self) {
         for f in self
             .faults

@@ -262,7 +262,12 @@ fn supervise(
         .then(|| me.publisher(keepsight_msgs::topics::MOTOR_FAULT))
         .transpose()
         .map_err(RunError::ipc("opening motor/fault"))?;
-    let mut faults = FaultInjector::new(&request.faults, motor_faults, config.motor.link_outage_s);
+    let mut faults = FaultInjector::new(
+        &request.faults,
+        motor_faults,
+        config.motor.link_outage_s,
+        config.scenario.timing == keepsight_config::Timing::Realtime,
+    );
     let mut progress = Progress::new(config.supervisor.progress);
     let mut policy = StopPolicy::new(config);
     let deadline = keepsight_config::duration_from_ms(config.supervisor.topic_deadline_ms);
