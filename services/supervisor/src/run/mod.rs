@@ -241,7 +241,7 @@ fn supervise(
     let me = Participant::join_with(ns, "supervisor", credentials)
         .map_err(RunError::ipc("joining the run namespace"))?;
     let recording = recording::start(request, config, ns, credentials)?;
-    let taps = Taps::open(&me, config.emulated())?;
+    let taps = Taps::open(&me, config.emulated(), config.scenario.timing)?;
     let (tuning, _cpu_latency) = apply_tuning(config);
     let launches = launches(request, ns, &credentials, &tuning, programs);
     let mut processes = ProcessSet::new(ns, &request.config_path, config, launches);
@@ -286,7 +286,7 @@ fn supervise(
     let mut silence = taps::SilenceWatch::new(deadline, Instant::now());
     let mut next_tick = Instant::now();
     let poll = taps::poll_interval(config.scenario.timing);
-    let exit = run_wait_loop::<Tap>(&[], Some(poll), |_poll| {
+    let exit = run_wait_loop::<Tap>(&taps.wake_inputs(), Some(poll), |_wake| {
         let now = Instant::now();
         for &tap in &active_taps {
             let received = taps.drain(tap, &mut recorder, missed_frames.as_mut(), |s, r| {

@@ -70,12 +70,17 @@ pub struct Taps {
 
 impl Taps {
     /// Subscribes every tap; `sim/truth` when `emulated`.
-    pub fn open(me: &Participant, emulated: bool) -> Result<Self, RunError> {
+    pub fn open(me: &Participant, emulated: bool, timing: Timing) -> Result<Self, RunError> {
         let failed = RunError::ipc;
+        // In lockstep the supervisor is woken by each plant state ([`Taps::wake_inputs`]):
+        // a `--fault` then lands on the state that passes its time, at a known point of
+        // the loop, instead of up to a poll later.
+        let states = match timing {
+            Timing::Lockstep => me.subscriber(topics::PLANT_STATE),
+            Timing::Realtime => me.polled_subscriber(topics::PLANT_STATE),
+        };
         Ok(Taps {
-            states: me
-                .polled_subscriber(topics::PLANT_STATE)
-                .map_err(failed("subscribing plant/state"))?,
+            states: states.map_err(failed("subscribing plant/state"))?,
             commands: me
                 .polled_subscriber(topics::CONTROL_COMMAND)
                 .map_err(failed("subscribing control/command"))?,
@@ -99,6 +104,15 @@ impl Taps {
             taps.push(Tap::Truth);
         }
         taps
+    }
+
+    /// The taps that wake the supervisor's loop besides its poll: plant states in lockstep
+    /// (see [`Taps::open`]), none in realtime.
+    pub fn wake_inputs(&self) -> Vec<keepsight_ipc::WaitInput<'_, Tap>> {
+        match keepsight_ipc::Wakeable::listener(&self.states) {
+            Some(_) => vec![keepsight_ipc::WaitInput::new(Tap::States, &self.states)],
+            None => Vec::new(),
+        }
     }
 
     /// Records everything queued on `tap`; every plant state also goes to `on_state`
