@@ -45,6 +45,12 @@ pub struct CameraConfig {
     pub cy_px: Option<f64>,
     /// Frame rate, frames per second (camera period in lockstep, too).
     pub fps: f64,
+    /// Realtime, synthetic or file camera: this long before each capture the camera
+    /// announces the frame, and the pose estimator and the controller rehearse their
+    /// per-frame path on the last frame without effects, so that it runs warm when the
+    /// frame comes (after a frame period of idling, the CPUs' caches have gone cold).
+    /// Milliseconds, at most half the frame period; 0 turns rehearsals off.
+    pub rehearsal_lead_ms: f64,
     /// OpenCV distortion coefficients (k1, k2, p1, p2, k3).
     pub distortion: [f64; 5],
     /// Synthetic renderer settings.
@@ -67,6 +73,7 @@ impl Default for CameraConfig {
             cx_px: None,
             cy_px: None,
             fps: 30.0,
+            rehearsal_lead_ms: 1.0,
             distortion: [0.0; 5],
             synthetic: SyntheticCameraConfig::default(),
             device: DeviceCameraConfig::default(),
@@ -287,6 +294,13 @@ impl CameraConfig {
         (1e9 / self.fps).round() as u64
     }
 
+    /// How long before each capture the camera announces a frame ([`Self::rehearsal_lead_ms`]);
+    /// `None` when rehearsals are off.
+    pub fn rehearsal_lead(&self) -> Option<std::time::Duration> {
+        (self.rehearsal_lead_ms > 0.0)
+            .then(|| std::time::Duration::from_nanos((self.rehearsal_lead_ms * 1e6).round() as u64))
+    }
+
     pub(crate) fn validate(&self, v: &mut Validator) {
         v.check(
             (16..=8192).contains(&self.width_px),
@@ -305,6 +319,21 @@ impl CameraConfig {
         );
         self.validate_intrinsics(v);
         v.in_range("camera.fps", self.fps, 0.1, 1000.0);
+        let half_period_ms = 500.0 / self.fps;
+        v.check(
+            self.rehearsal_lead_ms.is_finite()
+                && self.rehearsal_lead_ms >= 0.0
+                && self.rehearsal_lead_ms <= half_period_ms,
+            "camera.rehearsal_lead_ms",
+            || {
+                format!(
+                    "must be within [0, {}] ms (half the frame period at camera.fps = {}), got {}",
+                    crate::validate::num(half_period_ms),
+                    crate::validate::num(self.fps),
+                    crate::validate::num(self.rehearsal_lead_ms)
+                )
+            },
+        );
         for (i, c) in self.distortion.iter().enumerate() {
             v.finite(&format!("camera.distortion[{i}]"), *c);
         }

@@ -49,6 +49,20 @@ fn non_positive_gain_is_rejected() {
 }
 
 #[test]
+fn a_rehearsal_lead_beyond_half_the_frame_period_is_rejected() {
+    let e = err("[camera]\nfps = 30\nrehearsal_lead_ms = 17\n", &[]);
+    assert_eq!(e.key, "camera.rehearsal_lead_ms");
+    assert!(e.reason.contains("16.6"), "{e}");
+    let ok = parse("t.toml", "[camera]\nfps = 30\nrehearsal_lead_ms = 16\n", &[]).unwrap();
+    assert_eq!(
+        ok.camera.rehearsal_lead(),
+        Some(std::time::Duration::from_millis(16))
+    );
+    let off = parse("t.toml", "[camera]\nrehearsal_lead_ms = 0\n", &[]).unwrap();
+    assert_eq!(off.camera.rehearsal_lead(), None);
+}
+
+#[test]
 fn fov_of_180_degrees_is_rejected() {
     let e = err("[camera]\nhfov_deg = 180\n", &[]);
     assert_eq!(e.key, "camera.hfov_deg");
@@ -154,6 +168,7 @@ fn time_and_count_keys_have_ranges() {
         "plant.step_ms",
         "camera.fps",
         "camera.synthetic.exposure_ms",
+        "camera.rehearsal_lead_ms",
         "estimator.border_margin_px",
     ];
     for key in keys {

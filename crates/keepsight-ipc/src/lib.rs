@@ -35,7 +35,7 @@ pub use namespace::{CleanupReport, NodeInfo, RUN_ID_ENV, RunNamespace, SHM_DIR};
 pub use origin::{Credentials, INCARNATION_ENV, RUN_TOKEN_ENV, RunToken, admits};
 pub use ports::{
     DATA_EVENT, Frame, FrameLoan, FramePublisher, FrameSubscriber, Ipc, PUBLISHER_DEAD_EVENT,
-    Participant, Publisher, Subscriber, TopicListener, Wakeable, mirror_config,
+    Participant, Publisher, REHEARSAL_EVENT, Subscriber, TopicListener, Wakeable, mirror_config,
 };
 pub use qos::{PublisherPolicy, Topic, TopicQos};
 pub use stale::{MARKER_FILE, ORPHAN_MIN_AGE};

@@ -25,6 +25,9 @@ pub type Ipc = ipc::Service;
 pub const DATA_EVENT: EventId = EventId::new(1);
 /// Event id iceoryx2 sends when a dead publisher's notifier is cleaned up.
 pub const PUBLISHER_DEAD_EVENT: EventId = EventId::new(2);
+/// Event id a publisher sends shortly before its next sample is due, so that the subscribers
+/// rehearse their hot path while the CPU is still awake ([`crate::Wake::Rehearse`]).
+pub const REHEARSAL_EVENT: EventId = EventId::new(3);
 const MAX_EVENT_ID: usize = 3;
 
 /// One process's membership in a run: an iceoryx2 node in the run's namespace.
@@ -431,6 +434,14 @@ impl EventPorts {
     }
 }
 
+/// Sends [`REHEARSAL_EVENT`] on `topic`'s notifier.
+fn announce(notifier: &Notifier<Ipc>, topic: &str) -> Result<(), IpcError> {
+    notifier
+        .notify_with_custom_event_id(REHEARSAL_EVENT)
+        .map(drop)
+        .map_err(|e| IpcError::port(topic, "announce", e))
+}
+
 /// Publishes `T` samples and wakes the topic's subscribers.
 pub struct Publisher<T: Debug + ZeroCopySend + 'static> {
     topic: String,
@@ -463,6 +474,20 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Publisher<T> {
             .write_payload(msg)
             .send()
             .map_err(|e| IpcError::port(&self.topic, "send", e))
+    }
+
+    /// Loans a sample and returns it unsent: runs the loan path of [`Publisher::send`]
+    /// without delivering anything (part of a rehearsal, [`crate::Wake::Rehearse`]).
+    pub fn rehearse_loan(&self) -> Result<(), IpcError> {
+        self.publisher
+            .loan_uninit()
+            .map(drop)
+            .map_err(|e| IpcError::port(&self.topic, "loan", e))
+    }
+
+    /// Tells the listeners that a sample is due soon ([`REHEARSAL_EVENT`]); nothing is sent.
+    pub fn announce(&self) -> Result<(), IpcError> {
+        announce(&self.notifier, &self.topic)
     }
 
     /// Wakes the listeners without sending (after a batch of [`Publisher::send_quiet`]).
@@ -557,6 +582,11 @@ pub struct FrameLoan<'a> {
 }
 
 impl FramePublisher {
+    /// Tells the listeners that a frame is due soon ([`REHEARSAL_EVENT`]); nothing is sent.
+    pub fn announce(&self) -> Result<(), IpcError> {
+        announce(&self.notifier, &self.topic)
+    }
+
     /// Loans a `len`-byte frame in shared memory with every byte set to `fill` (e.g. the
     /// background level), for the caller to render or capture into.
     pub fn loan(&self, len: usize, fill: u8) -> Result<FrameLoan<'_>, IpcError> {

@@ -4,7 +4,7 @@
 //! attaching): an interrupted wait is not a stop request.
 
 use crate::error::IpcError;
-use crate::ports::{Ipc, PUBLISHER_DEAD_EVENT, Wakeable};
+use crate::ports::{Ipc, PUBLISHER_DEAD_EVENT, REHEARSAL_EVENT, Wakeable};
 use crate::{heartbeat, signals};
 use iceoryx2::prelude::*;
 use iceoryx2::waitset::WaitSetRunResult;
@@ -53,6 +53,11 @@ pub enum Wake<K> {
     PublisherDied(K),
     /// The interval tick fired.
     Tick,
+    /// The input's publisher announced that its next sample is due soon
+    /// ([`crate::REHEARSAL_EVENT`]): run the hot path without effects, so that its code and
+    /// data are in the caches when the sample comes. Reported only when no data came with
+    /// it.
+    Rehearse(K),
 }
 
 /// How the loop ended.
@@ -123,9 +128,12 @@ pub fn run_wait_loop<K: Copy>(
             if id.has_event_from(guard) {
                 let mut data = false;
                 let mut died = false;
+                let mut rehearse = false;
                 if let Err(e) = listeners[i].try_wait(|ev| {
                     if ev.id == PUBLISHER_DEAD_EVENT {
                         died = true;
+                    } else if ev.id == REHEARSAL_EVENT {
+                        rehearse = true;
                     } else {
                         data = true;
                     }
@@ -143,6 +151,8 @@ pub fn run_wait_loop<K: Copy>(
                 }
                 if data && flow.is_continue() {
                     flow = on_wake(Wake::Data(inputs[i].key));
+                } else if rehearse && flow.is_continue() {
+                    flow = on_wake(Wake::Rehearse(inputs[i].key));
                 }
             } else if id.has_missed_deadline(guard) {
                 flow = on_wake(Wake::Deadline(inputs[i].key));

@@ -114,3 +114,57 @@ fn a_polled_subscriber_receives_everything_and_cannot_be_waited_on() {
     }
     ns.remove_all().unwrap();
 }
+
+/// The wake-ups of one pass of the wait loop over `input`.
+fn one_pass<K: Copy + std::fmt::Debug>(
+    input: keepsight_ipc::WaitInput<'_, K>,
+) -> Vec<keepsight_ipc::Wake<K>> {
+    let mut wakes = Vec::new();
+    keepsight_ipc::run_wait_loop(&[input], None, |w| {
+        wakes.push(w);
+        std::ops::ControlFlow::Break(())
+    })
+    .unwrap();
+    wakes
+}
+
+#[test]
+fn an_announcement_wakes_a_rehearsal_carries_nothing_and_data_wins_over_it() {
+    use keepsight_ipc::{WaitInput, Wake};
+    let (_base, ns) = scratch("announce");
+    {
+        let me = Participant::join(&ns, "camera").unwrap();
+        let frames = me.frame_publisher(PAYLOAD, 64).unwrap();
+        let subscriber = me.frame_subscriber(PAYLOAD).unwrap();
+        frames.announce().unwrap();
+        assert_eq!(
+            one_pass(WaitInput::new((), &subscriber)),
+            [Wake::Rehearse(())]
+        );
+        assert!(
+            subscriber.latest().unwrap().is_none(),
+            "an announcement carries no frame"
+        );
+        // An announcement and a frame pending together: the frame is what the loop reports.
+        frames.announce().unwrap();
+        frames.loan(64, 1).unwrap().send().unwrap();
+        assert_eq!(one_pass(WaitInput::new((), &subscriber)), [Wake::Data(())]);
+        assert!(subscriber.latest().unwrap().is_some());
+
+        // A typed publisher: the rehearsed loan goes back unsent, every time.
+        let poses = me.publisher(topics::VISION_POSE).unwrap();
+        let pose_subscriber = me.subscriber(topics::VISION_POSE).unwrap();
+        for _ in 0..10 {
+            poses.rehearse_loan().unwrap();
+        }
+        poses.announce().unwrap();
+        assert_eq!(
+            one_pass(WaitInput::new((), &pose_subscriber)),
+            [Wake::Rehearse(())]
+        );
+        assert_eq!(pose_subscriber.drain(|_| {}).unwrap(), 0);
+        poses.send(Default::default()).unwrap();
+        assert_eq!(pose_subscriber.drain(|_| {}).unwrap(), 1);
+    }
+    ns.remove_all().unwrap();
+}

@@ -345,7 +345,7 @@ fn capture_loop(
             }
             Wake::Data(Input::Small) => drain_small(),
             Wake::Tick => send_logs(&mut tail),
-            Wake::Deadline(_) | Wake::PublisherDied(_) => {}
+            Wake::Deadline(_) | Wake::PublisherDied(_) | Wake::Rehearse(_) => {}
         }
         if stop.load(Ordering::SeqCst) {
             ControlFlow::Break(())

@@ -160,6 +160,8 @@ pub fn serve(
             // millisecond timeouts put up to a millisecond of jitter on every capture. A
             // recording plays at its own rate the same way.
             let mut next = Instant::now();
+            // A rehearsal lead longer than the period (a recording's own rate) is no lead.
+            let lead = cfg.camera.rehearsal_lead().filter(|lead| *lead < period);
             // The next frame's buffer, prepared while waiting for its capture.
             let mut prepared: Option<FrameLoan<'_>> = None;
             loop {
@@ -180,12 +182,28 @@ pub fn serve(
                         break;
                     }
                     seq += 1;
-                    prepared = Some(out.prepare(source, seq)?);
                 }
-                next = sleep_until_next(next, period);
-                if terminated(ctx) {
+                // Between two captures, nobody else works at mid-period: the next frame's
+                // buffer is prepared then (right after the publish it would hold the CPU the
+                // estimator is woken on). With rehearsals the frame is announced `lead`
+                // before its capture.
+                let due = next_capture(next, period);
+                if !sleep_until(due - period / 2) {
                     break;
                 }
+                if prepared.is_none() {
+                    prepared = Some(out.prepare(source, seq)?);
+                }
+                if let Some(lead) = lead {
+                    if !sleep_until(due - lead) {
+                        break;
+                    }
+                    frames.announce()?;
+                }
+                if !sleep_until(due) || terminated(ctx) {
+                    break;
+                }
+                next = due;
             }
         }
         FrameTrigger::Blocking => {
@@ -227,20 +245,26 @@ pub fn serve(
 /// keeps the heartbeat going at low frame rates (as the wait loop's `MAX_BLOCK` does).
 const MAX_SLEEP: Duration = Duration::from_millis(50);
 
-/// Sleeps until `last + period` and returns that time, or returns early when a stop signal
-/// arrives (a sleep interrupted by another signal resumes; std retries EINTR). After a stall
-/// longer than a period (SIGSTOP, a debugger) the schedule restarts from now instead of
-/// bursting the missed frames.
-fn sleep_until_next(last: Instant, period: Duration) -> Instant {
+/// The capture after the one at `last`: `last + period`, or now after a stall longer than a
+/// period (SIGSTOP, a debugger), so that the schedule restarts instead of bursting the
+/// missed frames.
+fn next_capture(last: Instant, period: Duration) -> Instant {
     let now = Instant::now();
     let next = last + period;
-    if next + period < now {
-        return now;
-    }
+    if next + period < now { now } else { next }
+}
+
+/// Sleeps until `deadline` in slices of at most [`MAX_SLEEP`], beating the heartbeat between
+/// them; returns false as soon as a stop signal arrives (a sleep interrupted by another
+/// signal resumes; std retries EINTR).
+fn sleep_until(deadline: Instant) -> bool {
     loop {
-        let left = next.saturating_duration_since(Instant::now());
-        if left.is_zero() || keepsight_ipc::signals::stop_requested() {
-            return next;
+        if keepsight_ipc::signals::stop_requested() {
+            return false;
+        }
+        let left = deadline.saturating_duration_since(Instant::now());
+        if left.is_zero() {
+            return true;
         }
         std::thread::sleep(left.min(MAX_SLEEP));
         keepsight_ipc::heartbeat::beat();
@@ -269,7 +293,7 @@ fn wait_for_pose(poses: &Subscriber<PoseEstimate>, frame: u64) -> Result<(), Fai
                 );
                 consumed = true;
             }
-            Wake::PublisherDied(()) | Wake::Tick => {}
+            Wake::PublisherDied(()) | Wake::Tick | Wake::Rehearse(()) => {}
         }
         Ok::<_, Failure>(if consumed {
             ControlFlow::Break(())

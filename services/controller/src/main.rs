@@ -78,6 +78,13 @@ fn run(ctx: &ServiceContext) -> Result<(), Failure> {
             Wake::Deadline(()) | Wake::PublisherDied(()) => {
                 publish(&commands, &status, node.on_silence(monotonic_ns()))?
             }
+            // A pose is due soon (`camera.rehearsal_lead_ms`): run the step and the sends'
+            // loans without effects, so that they run warm when it comes.
+            Wake::Rehearse(()) => {
+                std::hint::black_box(node.rehearse());
+                commands.rehearse_loan()?;
+                status.rehearse_loan()?;
+            }
             Wake::Tick => {}
         }
         Ok::<_, IpcError>(ControlFlow::Continue(()))

@@ -82,6 +82,14 @@ impl ControllerNode {
         self.publishable(&out, &source)
     }
 
+    /// Runs [`ControllerNode::step`] on a copy of the node with the last pose and throws
+    /// the result away: the step's code runs warm when the next pose comes (a rehearsal,
+    /// `camera.rehearsal_lead_ms`). The node itself is unchanged.
+    pub fn rehearse(&self) -> ControlStep {
+        let mut copy = self.clone();
+        copy.step(&self.last_source, false)
+    }
+
     /// The controller itself.
     pub fn controller(&self) -> &Controller {
         &self.controller

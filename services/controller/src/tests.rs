@@ -272,3 +272,33 @@ fn non_finite_or_degenerate_measurements_are_treated_as_invalid() {
         assert!(out.v_mps.is_finite() && out.omega_radps == 0.0);
     }
 }
+
+#[test]
+fn a_rehearsal_leaves_the_node_and_every_later_command_unchanged() {
+    use keepsight_geometry::truth::true_pose_estimate;
+    use keepsight_msgs::PlantState;
+    for law in LAWS {
+        let cfg = config(law, &[]);
+        let (k, landmark) = (cfg.camera.intrinsics(), cfg.landmark());
+        let mut plain = ControllerNode::new(&cfg);
+        let mut rehearsing = ControllerNode::new(&cfg);
+        // Rehearsing before the first pose (nothing seen yet) is harmless too.
+        let _ = rehearsing.rehearse();
+        for i in 0..60u64 {
+            // A drive along the annulus, with frames 20-24 out of view (a search).
+            let theta = 20.0 - 0.3 * i as f64;
+            let phi = if (20..25).contains(&i) { 90.0 } else { 5.0 };
+            let state = PlantState {
+                seq: i,
+                pose: pose(1.6 - 0.005 * i as f64, theta, phi),
+                ..Default::default()
+            };
+            let estimate = true_pose_estimate(&k, &landmark, &state, i, i * 33_333_333);
+            let rehearsal = rehearsing.rehearse();
+            assert!(rehearsal.command.v_mps.is_finite());
+            let a = plain.step(&estimate, false);
+            let b = rehearsing.step(&estimate, false);
+            assert_eq!(a, b, "{law} frame {i}: a rehearsal changed the command");
+        }
+    }
+}

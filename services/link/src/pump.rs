@@ -113,9 +113,10 @@ impl Pump {
                     link_propagate(link);
                     return on_tick(traffic);
                 }
-                LoopWake::Data(_) | LoopWake::Deadline(_) | LoopWake::PublisherDied(_) => {
-                    link_propagate(link)
-                }
+                LoopWake::Data(_)
+                | LoopWake::Deadline(_)
+                | LoopWake::PublisherDied(_)
+                | LoopWake::Rehearse(_) => link_propagate(link),
             }
             ControlFlow::Continue(())
         })

@@ -73,7 +73,7 @@ fn run(ctx: &ServiceContext) -> Result<(), Failure> {
                 last = reading;
                 states.send(state)?;
             }
-            Wake::Deadline(_) | Wake::PublisherDied(_) => {}
+            Wake::Deadline(_) | Wake::PublisherDied(_) | Wake::Rehearse(_) => {}
         }
         Ok::<_, keepsight_ipc::IpcError>(ControlFlow::Continue(()))
     })?;

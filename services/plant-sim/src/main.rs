@@ -145,7 +145,7 @@ fn lockstep(
                 frames_recorded = gate.taken(),
                 "waiting for the recorder"
             ),
-            Wake::Data(Input::Acks) | Wake::PublisherDied(_) | Wake::Tick => {}
+            Wake::Data(Input::Acks) | Wake::PublisherDied(_) | Wake::Tick | Wake::Rehearse(_) => {}
         }
         acks.drain(|a| gate.on_ack(a))?;
         if decided.is_some() && gate.allows(plant.frame() + 1, acks.publisher_count() > 0) {
@@ -191,7 +191,7 @@ fn realtime(
                     publish(states, state, wake)?;
                 }
             }
-            Wake::Data(()) | Wake::Deadline(()) | Wake::PublisherDied(()) => {}
+            Wake::Data(()) | Wake::Deadline(()) | Wake::PublisherDied(()) | Wake::Rehearse(()) => {}
         }
         Ok(ControlFlow::Continue(()))
     })

@@ -10,6 +10,7 @@ use crate::goal::GoalFeatures;
 use crate::homography::HomographySolver;
 use crate::ippe::IppeSolver;
 use crate::planar::{bearing_of_column, landmark_centre_px, reprojection_rms_px};
+use crate::rehearsal::RehearsalFrame;
 use keepsight_config::{Config, PoseFilter, PoseMethod};
 use keepsight_geometry::{Landmark, Polar};
 use keepsight_msgs::{FrameHeader, PixelFormat, Pose2, PoseEstimate, PoseInvalidReason};
@@ -28,11 +29,12 @@ pub struct PoseEstimator {
     camera: CvCamera,
     landmark: Landmark,
     goal: GoalFeatures,
-    detector: LedDetector,
+    pub(crate) detector: LedDetector,
     solver: Solver,
-    ekf: Option<PoseEkf>,
+    pub(crate) ekf: Option<PoseEkf>,
     max_reprojection_error_px: f64,
-    last_detection: Option<LedDetection>,
+    pub(crate) last_detection: Option<LedDetection>,
+    pub(crate) rehearsal: RehearsalFrame,
 }
 
 impl PoseEstimator {
@@ -75,6 +77,7 @@ impl PoseEstimator {
             ekf,
             max_reprojection_error_px: config.estimator.max_reprojection_error_px,
             last_detection: None,
+            rehearsal: RehearsalFrame::default(),
         })
     }
 
@@ -179,6 +182,7 @@ impl PoseEstimator {
     /// Forgets tracking and filter state (e.g. after the camera restarted).
     pub fn reset(&mut self) {
         self.detector.reset_tracking();
+        self.rehearsal = RehearsalFrame::default();
         if let Some(ekf) = &mut self.ekf {
             ekf.reset();
         }
@@ -194,7 +198,11 @@ impl PoseEstimator {
         self.last_detection.as_ref()
     }
 
-    fn check_frame<'a>(&self, pixels: &'a [u8], header: &FrameHeader) -> Option<GrayImage<'a>> {
+    pub(crate) fn check_frame<'a>(
+        &self,
+        pixels: &'a [u8],
+        header: &FrameHeader,
+    ) -> Option<GrayImage<'a>> {
         let k = &self.camera.intrinsics;
         if header.pixel_format != PixelFormat::Gray8
             || header.width_px != k.width_px

@@ -16,6 +16,7 @@ pub mod goal;
 pub mod homography;
 pub mod ippe;
 pub mod planar;
+pub mod rehearsal;
 pub mod source;
 pub mod warm_up;
 

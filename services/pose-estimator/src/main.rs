@@ -99,13 +99,23 @@ fn from_frames(
                 // the filter first, so the estimate never depends on wake-up order.
                 apply_commands(source, commands, timing)?;
                 if let Some(frame) = frames.latest()? {
-                    let pose = source.estimate(PoseInput::Frame {
+                    let input = || PoseInput::Frame {
                         pixels: frame.pixels(),
                         header: frame.header(),
-                    });
-                    drop(frame);
+                    };
+                    let pose = source.estimate(input());
                     publish(poses, pose)?;
+                    // After the publish: the copy is off the frame's path.
+                    source.keep_for_rehearsal(input());
                 }
+            }
+            // The camera announced its next frame (`camera.rehearsal_lead_ms`): run this
+            // process's part of it without effects, and announce the pose to the controller.
+            Wake::Rehearse(FrameInput::Frames) => {
+                apply_commands(source, commands, timing)?;
+                source.rehearse();
+                poses.rehearse_loan()?;
+                poses.announce()?;
             }
             Wake::Deadline(_) | Wake::PublisherDied(_) | Wake::Tick => {}
         }

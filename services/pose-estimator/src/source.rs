@@ -64,6 +64,17 @@ pub trait PoseSource {
 
     /// Forgets tracking and filter state (e.g. after the camera restarted).
     fn reset(&mut self) {}
+
+    /// Keeps what [`PoseSource::rehearse`] needs of the input just estimated from (call it
+    /// after publishing that pose). Nothing by default.
+    fn keep_for_rehearsal(&mut self, _input: PoseInput<'_>) {}
+
+    /// Runs the per-input path without effects, shortly before an input is due, so that it
+    /// runs warm when the input comes (see [`crate::rehearsal`]); returns whether anything
+    /// ran. Nothing by default.
+    fn rehearse(&mut self) -> bool {
+        false
+    }
 }
 
 /// When a command takes effect for a filter: at its frame's capture in lockstep, on arrival
@@ -116,6 +127,16 @@ impl PoseSource for PoseEstimator {
 
     fn reset(&mut self) {
         PoseEstimator::reset(self);
+    }
+
+    fn keep_for_rehearsal(&mut self, input: PoseInput<'_>) {
+        if let PoseInput::Frame { pixels, header } = input {
+            PoseEstimator::keep_for_rehearsal(self, pixels, header);
+        }
+    }
+
+    fn rehearse(&mut self) -> bool {
+        PoseEstimator::rehearse(self).is_some()
     }
 }
 

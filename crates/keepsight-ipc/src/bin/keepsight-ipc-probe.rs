@@ -342,7 +342,7 @@ fn receive_until(
                     failure = check(&mut received);
                 }
                 Wake::Deadline(()) => failure = Some(format!("timed out after {received} {what}")),
-                Wake::PublisherDied(()) | Wake::Tick => {}
+                Wake::PublisherDied(()) | Wake::Tick | Wake::Rehearse(()) => {}
             }
             if failure.is_some() || received >= count {
                 ControlFlow::Break(())

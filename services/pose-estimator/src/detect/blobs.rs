@@ -53,6 +53,25 @@ impl<'a> GrayImage<'a> {
         Ok(BoxedRef::from(m))
     }
 
+    /// Reads one byte of every 64-byte cache line of `region` and returns their wrapping
+    /// sum. The reads are independent, so the CPU keeps many cache misses in flight: a
+    /// region not in the caches (a frame another process has just written) comes in at a
+    /// fraction of what the detection's own scans would wait for it.
+    pub fn touch(&self, region: &Rect) -> u8 {
+        const LINE: usize = 64;
+        let mut sum = 0u8;
+        let (x0, x1) = (region.x as usize, (region.x + region.width) as usize);
+        for y in region.y as usize..(region.y + region.height) as usize {
+            let start = y * self.stride as usize;
+            let row = &self.data[start + x0..start + x1];
+            for &p in row.iter().step_by(LINE) {
+                sum = sum.wrapping_add(p);
+            }
+            sum = sum.wrapping_add(row[row.len() - 1]);
+        }
+        sum
+    }
+
     /// Background level and noise of `region`: the median of its pixels and 1.4826 x their
     /// median absolute deviation (the standard deviation for Gaussian noise), sampled on a
     /// grid of at most [`MAX_BACKGROUND_SAMPLES`] points.

@@ -79,6 +79,21 @@ impl LedDetector {
         self.last = None;
     }
 
+    /// The LED positions the next frame is tracked from (`None`: it is searched in full).
+    pub fn tracked_px(&self) -> Option<[[f64; 2]; 4]> {
+        self.last
+    }
+
+    /// Restores the positions [`LedDetector::tracked_px`] returned.
+    pub fn set_tracked_px(&mut self, last: Option<[[f64; 2]; 4]>) {
+        self.last = last;
+    }
+
+    /// The region of `image` the next frame's tracked search covers, if it is tracked.
+    pub fn next_tracking_region(&self, image: &GrayImage<'_>) -> Option<Rect> {
+        self.tracking_region(image)
+    }
+
     /// Finds the LEDs in `image`.
     pub fn detect(
         &mut self,
@@ -86,7 +101,7 @@ impl LedDetector {
         camera: &CvCamera,
     ) -> Result<LedDetection, DetectionFailure> {
         let result = match self.tracking_region(image) {
-            Some(region) => match self.search(image, camera, region) {
+            Some(region) => match self.tracked_search(image, camera, region) {
                 Ok(mut det) if self.stayed_in_regions(&det.leds_px) => {
                     det.tracked = true;
                     Ok(det)
@@ -116,6 +131,19 @@ impl LedDetector {
             (y1 - y0).ceil() as i32 + 1,
         ) & full_frame(image);
         (rect.width > 0 && rect.height > 0).then_some(rect)
+    }
+
+    /// The search of the tracked `region`, which is read once first: the camera has just
+    /// written the frame, so its pixels are not in this CPU's caches
+    /// ([`GrayImage::touch`]).
+    fn tracked_search(
+        &mut self,
+        image: &GrayImage<'_>,
+        camera: &CvCamera,
+        region: Rect,
+    ) -> Result<LedDetection, DetectionFailure> {
+        std::hint::black_box(image.touch(&region));
+        self.search(image, camera, region)
     }
 
     fn stayed_in_regions(&self, leds: &[[f64; 2]; 4]) -> bool {
