@@ -74,13 +74,24 @@ impl Sandbox {
     /// Starts a realtime `keepsight run CONFIG --out <out>/<name>` in the background and
     /// waits until all four services of its namespace are ready; returns the supervisor's
     /// process and the run's root directory.
-    // The child is returned to the caller, who waits for it; on a timeout it is killed and
-    // reaped here. Clippy cannot follow the return.
-    #[allow(clippy::zombie_processes)]
     pub fn spawn_ready_realtime_run(
         &self,
         name: &str,
         config: &str,
+        timeout: std::time::Duration,
+    ) -> (std::process::Child, PathBuf) {
+        self.spawn_ready_realtime_run_with(name, config, &[], timeout)
+    }
+
+    /// [`Sandbox::spawn_ready_realtime_run`] with more arguments (`--set KEY=VALUE` ...).
+    // The child is returned to the caller, who waits for it; on a timeout it is killed and
+    // reaped here. Clippy cannot follow the return.
+    #[allow(clippy::zombie_processes)]
+    pub fn spawn_ready_realtime_run_with(
+        &self,
+        name: &str,
+        config: &str,
+        args: &[&str],
         timeout: std::time::Duration,
     ) -> (std::process::Child, PathBuf) {
         let mut child = self
@@ -89,6 +100,7 @@ impl Sandbox {
             .arg(self.out.path().join(name))
             .args(["--set", "scenario.timing=\"realtime\""])
             .args(["--set", "supervisor.progress=false"])
+            .args(args)
             .stderr(std::process::Stdio::null())
             .spawn()
             .unwrap();

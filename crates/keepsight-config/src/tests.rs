@@ -53,7 +53,12 @@ fn a_rehearsal_lead_beyond_half_the_frame_period_is_rejected() {
     let e = err("[camera]\nfps = 30\nrehearsal_lead_ms = 17\n", &[]);
     assert_eq!(e.key, "camera.rehearsal_lead_ms");
     assert!(e.reason.contains("16.6"), "{e}");
-    let ok = parse("t.toml", "[camera]\nfps = 30\nrehearsal_lead_ms = 16\n", &[]).unwrap();
+    let ok = parse(
+        "t.toml",
+        "[camera]\nfps = 30\nrehearsal_lead_ms = 16\n",
+        &[],
+    )
+    .unwrap();
     assert_eq!(
         ok.camera.rehearsal_lead(),
         Some(std::time::Duration::from_millis(16))
