@@ -52,18 +52,22 @@ pub fn evaluate(b: &BenchFile) -> Vec<Target> {
             ));
         }
     }
-    for (label, how) in [
+    // Out of the box the target is 1 ms; the tuned variants show what tuning adds.
+    for (label, how, max_ms) in [
         (
             "30fps",
             "default scheduler, idle CPUs may sleep (as configured out of the box)",
+            1.0,
         ),
         (
             "30fps-cpu-poll",
             "CPU latency limit 0 (supervisor.cpu_latency_limit_us = 0)",
+            2.0,
         ),
         (
             "30fps-rt",
             "every process SCHED_FIFO 50 (supervisor.realtime_priority = 50)",
+            2.0,
         ),
     ] {
         let p99 = b
@@ -75,12 +79,12 @@ pub fn evaluate(b: &BenchFile) -> Vec<Target> {
         v.push(Target::evaluate(
             &format!("end-to-end-p99-{label}"),
             format!(
-                "capture -> command p99 at 640x480, 30 fps, realtime closed loop, {how}: at most 2 ms"
+                "capture -> command p99 at 640x480, 30 fps, realtime closed loop, {how}: at most {max_ms} ms"
             ),
             p99,
             "ns",
             "<=",
-            2_000_000.0,
+            max_ms * 1e6,
         ));
     }
     v.push(Target::evaluate(
