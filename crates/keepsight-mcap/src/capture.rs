@@ -311,11 +311,23 @@ fn capture_loop(
     let send = |item: Item| {
         let _ = tx.send(item);
     };
+    // Returns how many commands it drained.
     let drain_small = || {
         let _ = states.drain(|s| send(Item::State(*s)));
         let _ = poses.drain(|p| send(Item::Pose(*p)));
-        let _ = commands.drain(|c| send(Item::Command(*c)));
+        let n = commands.drain(|c| send(Item::Command(*c))).unwrap_or(0);
         let _ = status.drain(|s| send(Item::Status(*s)));
+        n
+    };
+    // Realtime: a frame is taken once the command computed from it has come (or the next
+    // frame, or the tick, came first), so that copying it out does not compete with the
+    // pose estimator and the controller for the CPU while they work on it.
+    let mut frame_pending = false;
+    let mut take = |frame_pending: &mut bool| {
+        *frame_pending = false;
+        if let Err(e) = taker.take(&frames) {
+            tracing::warn!(error = %e, "recording: cannot take a frame");
+        }
     };
     let send_logs = |tail: &mut logs::LogTail| {
         for (service, level, line) in tail.poll() {
@@ -339,12 +351,23 @@ fn capture_loop(
             Wake::Data(Input::Frames) => {
                 // The small messages first: in lockstep the ack releases the plant.
                 drain_small();
-                if let Err(e) = taker.take(&frames) {
-                    tracing::warn!(error = %e, "recording: cannot take a frame");
+                if lockstep || frame_pending {
+                    take(&mut frame_pending);
+                } else {
+                    frame_pending = true;
                 }
             }
-            Wake::Data(Input::Small) => drain_small(),
-            Wake::Tick => send_logs(&mut tail),
+            Wake::Data(Input::Small) => {
+                if drain_small() > 0 && frame_pending {
+                    take(&mut frame_pending);
+                }
+            }
+            Wake::Tick => {
+                if frame_pending {
+                    take(&mut frame_pending);
+                }
+                send_logs(&mut tail);
+            }
             Wake::Deadline(_) | Wake::PublisherDied(_) | Wake::Rehearse(_) => {}
         }
         if stop.load(Ordering::SeqCst) {
@@ -357,7 +380,7 @@ fn capture_loop(
         tracing::error!(error = %e, "recording: the capture loop failed");
     }
     // What arrived while stopping.
-    let _ = taker.take(&frames);
+    take(&mut frame_pending);
     drain_small();
     send_logs(&mut tail);
 }

@@ -90,6 +90,8 @@ fn from_frames(
         warm_up_valid,
         "warmed up on the goal view"
     );
+    // Only a realtime camera on a period announces frames (`camera.rehearsal_lead_ms`).
+    let rehearsals = timing == Timing::Realtime && ctx.config.camera.rehearsal_lead().is_some();
     ctx.mark_ready();
     let inputs = [WaitInput::new(FrameInput::Frames, &frames)];
     try_run_wait_loop(&inputs, None, |wake| {
@@ -106,7 +108,9 @@ fn from_frames(
                     let pose = source.estimate(input());
                     publish(poses, pose)?;
                     // After the publish: the copy is off the frame's path.
-                    source.keep_for_rehearsal(input());
+                    if rehearsals {
+                        source.keep_for_rehearsal(input());
+                    }
                 }
             }
             // The camera announced its next frame (`camera.rehearsal_lead_ms`): run this
