@@ -3,8 +3,7 @@
 
 mod common;
 
-use common::pipeline;
-use keepsight_camera::FrameRequest;
+use common::{pipeline, render};
 use keepsight_config::{Config, PoseFilter};
 use keepsight_geometry::unicycle::exact_arc;
 use keepsight_msgs::Pose2;
@@ -42,13 +41,7 @@ fn rehearsals_between_frames_change_no_estimate() {
         let mut rehearsed = 0;
         for (seq, pose) in drive().into_iter().enumerate() {
             let seq = seq as u64;
-            let request = FrameRequest {
-                seq,
-                capture_time_ns: seq * 33_333_333,
-                pose,
-                ..Default::default()
-            };
-            let (frame, pixels) = camera.render_owned(&request);
+            let (frame, pixels) = render(&mut camera, pose, seq);
             let a = plain.estimate(pixels, &frame.header);
             let b = rehearsing.estimate(pixels, &frame.header);
             assert_eq!(
@@ -88,13 +81,7 @@ fn a_rehearsal_finds_the_leds_of_the_kept_region_where_the_frame_had_them() {
         psi_rad: -0.05,
     };
     for seq in 0..2 {
-        let request = FrameRequest {
-            seq,
-            capture_time_ns: seq * 33_333_333,
-            pose,
-            ..Default::default()
-        };
-        let (frame, pixels) = camera.render_owned(&request);
+        let (frame, pixels) = render(&mut camera, pose, seq);
         let estimate = estimator.estimate(pixels, &frame.header);
         assert!(estimate.valid, "{}", estimate.reason);
         estimator.keep_for_rehearsal(pixels, &frame.header);

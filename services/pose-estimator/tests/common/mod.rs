@@ -7,6 +7,17 @@ use keepsight_config::Config;
 use keepsight_msgs::{Pose2, PoseEstimate};
 use keepsight_pose_estimator::PoseEstimator;
 
+/// Renders `pose` as frame `seq` (captured at `seq` frame periods of 30 fps).
+pub fn render(camera: &mut SyntheticCamera, pose: Pose2, seq: u64) -> (RenderedFrame, &[u8]) {
+    let request = FrameRequest {
+        seq,
+        capture_time_ns: seq * 33_333_333,
+        pose,
+        ..Default::default()
+    };
+    camera.render_owned(&request)
+}
+
 /// Renders `pose` as frame `seq` and estimates from it.
 pub fn render_and_estimate(
     camera: &mut SyntheticCamera,
@@ -14,13 +25,7 @@ pub fn render_and_estimate(
     pose: Pose2,
     seq: u64,
 ) -> (RenderedFrame, PoseEstimate) {
-    let request = FrameRequest {
-        seq,
-        capture_time_ns: seq * 33_333_333,
-        pose,
-        ..Default::default()
-    };
-    let (frame, pixels) = camera.render_owned(&request);
+    let (frame, pixels) = render(camera, pose, seq);
     let estimate = estimator.estimate(pixels, &frame.header);
     (frame, estimate)
 }
