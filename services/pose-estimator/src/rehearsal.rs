@@ -29,7 +29,7 @@ impl PoseEstimator {
             self.rehearsal.kept = false;
             return;
         };
-        let Some(region) = self.detector.next_tracking_region(&image) else {
+        let Some(region) = self.detector.tracking_region(&image) else {
             self.rehearsal.kept = false;
             return;
         };

@@ -89,11 +89,6 @@ impl LedDetector {
         self.last = last;
     }
 
-    /// The region of `image` the next frame's tracked search covers, if it is tracked.
-    pub fn next_tracking_region(&self, image: &GrayImage<'_>) -> Option<Rect> {
-        self.tracking_region(image)
-    }
-
     /// Finds the LEDs in `image`.
     pub fn detect(
         &mut self,
@@ -114,7 +109,9 @@ impl LedDetector {
         result
     }
 
-    fn tracking_region(&self, image: &GrayImage<'_>) -> Option<Rect> {
+    /// The region of `image` the next frame's tracked search covers (a box around the last
+    /// LED positions, `estimator.roi_half_size_px` on each side), if it is tracked.
+    pub fn tracking_region(&self, image: &GrayImage<'_>) -> Option<Rect> {
         let last = self.last?;
         let r = self.roi_half_size_px as f64;
         let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
