@@ -7,6 +7,7 @@
 //! frame, for both protocols; drift of the odometry under wheel slip while vision still
 //! brings the robot home; an unplugged cable; and the safety chain measured at the emulator.
 
+use keepsight_drive::protocol::arduino;
 use keepsight_e2e::{RunResult, Sandbox};
 use std::path::Path;
 
@@ -154,8 +155,9 @@ fn arduino_survives_an_unplugged_cable_and_reports_it() {
 }
 
 /// SIGKILL of the controller (restarted only after 400 ms, longer than the watchdog): the
-/// emulator sees the wheel set-points go to zero within `plant.watchdog_ms` and one driver
-/// cycle of the kill, and the run still converges after the restart.
+/// emulator sees the wheel set-points go to zero within `plant.watchdog_ms`, one driver
+/// cycle and the firmware's own latency of the kill, and the run still converges after the
+/// restart.
 fn killed_controller_zeroes_the_wheels(protocol: &str) {
     let sb = Sandbox::new();
     let run = hil(
@@ -181,9 +183,20 @@ fn killed_controller_zeroes_the_wheels(protocol: &str) {
     .find(|&t| t >= fired_ns)
     .expect("the wheels were stopped after the kill");
     let stop_ms = (zero_ns - fired_ns) as f64 * 1e-6;
-    let bound_ms = 200.0 + 1000.0 / 50.0; // plant.watchdog_ms + one cycle at motor.rate_hz
+    // plant.watchdog_ms + one cycle at motor.rate_hz + the time the firmware takes to act
+    // on a set-point: ROSArduinoBridge applies targets on its next 30 Hz PID frame, RoboClaw
+    // at once.
+    let firmware_ms = match protocol {
+        "arduino" => 1000.0 / arduino::PID_RATE_HZ,
+        _ => 0.0,
+    };
+    // Wake-ups: the emulator polls its port every 1 ms, and the driver stamps a command when
+    // it reads it, up to one serial exchange after it was published (which may be after the
+    // kill).
+    let wake_ms = 5.0;
+    let bound_ms = 200.0 + 1000.0 / 50.0 + firmware_ms + wake_ms;
     eprintln!(
-        "{protocol}: wheel set-points zero {stop_ms:.1} ms after SIGKILL of the controller (bound {bound_ms} ms)"
+        "{protocol}: wheel set-points zero {stop_ms:.1} ms after SIGKILL of the controller (bound {bound_ms:.1} ms)"
     );
     assert!(stop_ms <= bound_ms, "{stop_ms} ms > {bound_ms} ms");
     // The watchdog, not the firmware, stopped them: far sooner than either firmware timeout
