@@ -349,6 +349,50 @@ fn a_fault_shows_the_restart_in_the_events_channel() {
     );
 }
 
+/// Realtime: the recorder takes frames when a command comes, and on its tick when none does.
+/// With the controller killed and restarted only after 500 ms (15 frames, more than the four
+/// `camera/frame` holds per subscriber), every frame is still recorded, in order.
+#[test]
+fn a_realtime_recording_keeps_every_frame_while_the_controller_is_down() {
+    let sb = Sandbox::new();
+    let mcap = sb.out.path().join("rt-fault.mcap");
+    let run = sb.run(
+        "rt-fault",
+        PAPER,
+        &[
+            "--set",
+            SHORT_START,
+            "--set",
+            "scenario.timing=\"realtime\"",
+            "--set",
+            "supervisor.restart.controller.backoff_ms=500",
+            "--fault",
+            "controller@2",
+            "--record",
+            mcap.to_str().unwrap(),
+        ],
+    );
+    run.assert_exit(0);
+    let summary = run.summary();
+    assert_eq!(summary["restarts"], 1, "{summary:#}");
+    let file = RecordingFile::open(&mcap).unwrap();
+    let seqs = frame_seqs(&file);
+    let first_gap = seqs.iter().enumerate().find(|&(i, &seq)| seq != i as u64);
+    assert_eq!(
+        first_gap, None,
+        "frames missing or out of order (index, seq)"
+    );
+    let captured = summary["frames_missed"]["captured"].as_u64().unwrap();
+    assert!(
+        seqs.len() as u64 + 2 >= captured,
+        "{} frames recorded of {captured}",
+        seqs.len()
+    );
+    let (meta, _) = file.metadata_and_attachments().unwrap();
+    assert_eq!(meta["keepsight.end"]["frames_dropped"], "0");
+    assert_eq!(meta["keepsight.end"]["frames_missing"], "0");
+}
+
 #[test]
 fn a_sigkilled_supervisor_leaves_every_closed_chunk_readable() {
     let sb = Sandbox::new();

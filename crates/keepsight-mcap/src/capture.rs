@@ -1,8 +1,9 @@
 //! Live recording of a run: a capture thread with its own iceoryx2 node subscribes
-//! `camera/frame` and the four small topics and copies each sample out of shared memory at
-//! once; a writer thread, fed through a bounded queue (bounded memory whatever the run
-//! length), encodes and writes them. Supervisor events and the services' log lines arrive
-//! through the same queue.
+//! `camera/frame` and the four small topics and copies the samples out of shared memory
+//! (lockstep: as each arrives; realtime: when a command arrives, or on a tick of two frame
+//! periods when none does); a writer thread, fed through a bounded queue (bounded memory
+//! whatever the run length), encodes and writes them. Supervisor events and the services'
+//! log lines arrive through the same queue.
 
 use crate::encoder::{Encoder, Item};
 use crate::take::{self, FrameCounters, FrameLoss, FrameTaker};
@@ -276,6 +277,17 @@ enum Input {
     Small,
 }
 
+/// How often a realtime capture wakes when no command comes (a dead or holding
+/// controller): every two frame periods, so that the camera's frames wait in the
+/// subscriber's buffer ([`topics::CAMERA_FRAME`] holds four) until they are taken, and at
+/// most every 100 ms, the log lines' pace.
+fn realtime_tick(frame_period_ns: u64) -> Duration {
+    Duration::from_nanos(frame_period_ns.saturating_mul(2)).min(LOG_TICK)
+}
+
+/// How often the services' logs are read into the recording.
+const LOG_TICK: Duration = Duration::from_millis(100);
+
 fn capture_loop(
     ns: &RunNamespace,
     credentials: Credentials,
@@ -319,12 +331,7 @@ fn capture_loop(
         let _ = status.drain(|s| send(Item::Status(*s)));
         n
     };
-    // Realtime: a frame is taken once the command computed from it has come (or the next
-    // frame, or the tick, came first), so that copying it out does not compete with the
-    // pose estimator and the controller for the CPU while they work on it.
-    let mut frame_pending = false;
-    let mut take = |frame_pending: &mut bool| {
-        *frame_pending = false;
+    let mut take = || {
         if let Err(e) = taker.take(&frames) {
             tracing::warn!(error = %e, "recording: cannot take a frame");
         }
@@ -339,48 +346,48 @@ fn capture_loop(
             });
         }
     };
-    let inputs = [
-        WaitInput::new(Input::Frames, &frames),
-        WaitInput::new(Input::Small, &states),
-        WaitInput::new(Input::Small, &poses),
-        WaitInput::new(Input::Small, &commands),
-        WaitInput::new(Input::Small, &status),
-    ];
-    let result = keepsight_ipc::run_wait_loop(&inputs, Some(Duration::from_millis(100)), |wake| {
+    let mut on_wake = |wake: Wake<Input>| {
         match wake {
-            Wake::Data(Input::Frames) => {
-                // The small messages first: in lockstep the ack releases the plant.
+            // Lockstep: every frame at once, after the small messages (the ack releases
+            // the plant). Realtime: everything once the command computed from a frame has
+            // come, or on the tick.
+            Wake::Data(_) | Wake::Tick => {
                 drain_small();
-                if lockstep || frame_pending {
-                    take(&mut frame_pending);
-                } else {
-                    frame_pending = true;
-                }
-            }
-            Wake::Data(Input::Small) => {
-                if drain_small() > 0 && frame_pending {
-                    take(&mut frame_pending);
-                }
-            }
-            Wake::Tick => {
-                if frame_pending {
-                    take(&mut frame_pending);
-                }
-                send_logs(&mut tail);
+                take();
             }
             Wake::Deadline(_) | Wake::PublisherDied(_) | Wake::Rehearse(_) => {}
+        }
+        if matches!(wake, Wake::Tick) {
+            send_logs(&mut tail);
         }
         if stop.load(Ordering::SeqCst) {
             ControlFlow::Break(())
         } else {
             ControlFlow::Continue(())
         }
-    });
+    };
+    // Realtime: the capture wakes only on commands (and its tick), never while the pose
+    // estimator and the controller work on a frame, so that waking and copying the frame
+    // out do not compete with them for the CPU.
+    let result = if lockstep {
+        let inputs = [
+            WaitInput::new(Input::Frames, &frames),
+            WaitInput::new(Input::Small, &states),
+            WaitInput::new(Input::Small, &poses),
+            WaitInput::new(Input::Small, &commands),
+            WaitInput::new(Input::Small, &status),
+        ];
+        keepsight_ipc::run_wait_loop(&inputs, Some(LOG_TICK), &mut on_wake)
+    } else {
+        let inputs = [WaitInput::new(Input::Small, &commands)];
+        let tick = realtime_tick(request.config.camera.period_ns());
+        keepsight_ipc::run_wait_loop(&inputs, Some(tick), &mut on_wake)
+    };
     if let Err(e) = result {
         tracing::error!(error = %e, "recording: the capture loop failed");
     }
     // What arrived while stopping.
-    take(&mut frame_pending);
     drain_small();
+    take();
     send_logs(&mut tail);
 }
