@@ -270,13 +270,6 @@ fn write_loop(
     }
 }
 
-/// The capture's inputs: frames, and the small topics (drained together).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Input {
-    Frames,
-    Small,
-}
-
 /// How often a realtime capture wakes when no command comes (a dead or holding
 /// controller): every two frame periods, so that the camera's frames wait in the
 /// subscriber's buffer ([`topics::CAMERA_FRAME`] holds four) until they are taken, and at
@@ -323,13 +316,11 @@ fn capture_loop(
     let send = |item: Item| {
         let _ = tx.send(item);
     };
-    // Returns how many commands it drained.
     let drain_small = || {
         let _ = states.drain(|s| send(Item::State(*s)));
         let _ = poses.drain(|p| send(Item::Pose(*p)));
-        let n = commands.drain(|c| send(Item::Command(*c))).unwrap_or(0);
+        let _ = commands.drain(|c| send(Item::Command(*c)));
         let _ = status.drain(|s| send(Item::Status(*s)));
-        n
     };
     let mut take = || {
         if let Err(e) = taker.take(&frames) {
@@ -346,12 +337,12 @@ fn capture_loop(
             });
         }
     };
-    let mut on_wake = |wake: Wake<Input>| {
+    let mut on_wake = |wake: Wake<()>| {
         match wake {
             // Lockstep: every frame at once, after the small messages (the ack releases
             // the plant). Realtime: everything once the command computed from a frame has
             // come, or on the tick.
-            Wake::Data(_) | Wake::Tick => {
+            Wake::Data(()) | Wake::Tick => {
                 drain_small();
                 take();
             }
@@ -371,15 +362,15 @@ fn capture_loop(
     // out do not compete with them for the CPU.
     let result = if lockstep {
         let inputs = [
-            WaitInput::new(Input::Frames, &frames),
-            WaitInput::new(Input::Small, &states),
-            WaitInput::new(Input::Small, &poses),
-            WaitInput::new(Input::Small, &commands),
-            WaitInput::new(Input::Small, &status),
+            WaitInput::new((), &frames),
+            WaitInput::new((), &states),
+            WaitInput::new((), &poses),
+            WaitInput::new((), &commands),
+            WaitInput::new((), &status),
         ];
         keepsight_ipc::run_wait_loop(&inputs, Some(LOG_TICK), &mut on_wake)
     } else {
-        let inputs = [WaitInput::new(Input::Small, &commands)];
+        let inputs = [WaitInput::new((), &commands)];
         let tick = realtime_tick(request.config.camera.period_ns());
         keepsight_ipc::run_wait_loop(&inputs, Some(tick), &mut on_wake)
     };
