@@ -68,8 +68,8 @@ fn main() -> ExitCode {
 fn binary(name: &str) -> Result<PathBuf, Failure> {
     keepsight_runtime::locate_binary(name).ok_or_else(|| {
         Failure::Failed(anyhow::anyhow!(
-            "cannot find {name} next to keepsight-bench or on PATH: build the binaries \
-             (cargo build --release --workspace --bins)"
+            "cannot find {name} next to keepsight-bench or on PATH: {}",
+            keepsight_runtime::build_hint()
         ))
     })
 }

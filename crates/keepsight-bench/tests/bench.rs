@@ -2,7 +2,7 @@
 //! structure only, never a speed (targets are reported by the bench, not asserted here).
 
 use serde_json::Value;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::Command;
 
 const PAYLOAD_BYTES: [u64; 5] = [64, 4096, 307_200, 921_600, 2_764_800];
@@ -25,17 +25,11 @@ const COMPUTE_OPS: [&str; 8] = [
     "opencv-baseline",
 ];
 
-/// The `keepsight` binary next to `keepsight-bench` (the user's command is `keepsight bench`),
-/// after checking that it and the services it runs are built.
+/// The `keepsight` binary (the user's command is `keepsight bench`, which executes
+/// `keepsight-bench` beside it), after checking that both are built.
 fn keepsight_binary() -> PathBuf {
-    let dir = keepsight_e2e::bin_dir();
-    let bench = Path::new(env!("CARGO_BIN_EXE_keepsight-bench"));
-    assert_eq!(
-        bench.parent(),
-        Some(dir.as_path()),
-        "keepsight-bench is beside keepsight"
-    );
-    dir.join("keepsight")
+    keepsight_test_support::binary("keepsight-bench");
+    keepsight_test_support::binary("keepsight")
 }
 
 fn measurement<'a>(by_id: &'a [Value], id: &str) -> &'a Value {

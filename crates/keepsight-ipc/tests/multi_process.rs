@@ -8,7 +8,10 @@ use std::process::{Child, Command, Output, Stdio};
 use std::sync::atomic::{AtomicU32, Ordering};
 use std::time::{Duration, Instant};
 
-const PROBE: &str = env!("CARGO_BIN_EXE_keepsight-ipc-probe");
+/// The probe binary, built through the one place every test gets a keepsight binary from.
+fn probe_binary() -> std::path::PathBuf {
+    keepsight_test_support::binary("keepsight-ipc-probe")
+}
 
 /// A fresh namespace under its own temporary base directory.
 struct Scratch {
@@ -30,7 +33,7 @@ impl Scratch {
     }
 
     fn probe(&self, args: &[&str]) -> Command {
-        let mut cmd = Command::new(PROBE);
+        let mut cmd = Command::new(probe_binary());
         cmd.env(IPC_BASE_ENV, self.base.path())
             .args(["--run-id", self.ns.run_id()])
             .args(args)

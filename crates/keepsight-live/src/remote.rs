@@ -33,8 +33,8 @@ pub struct Remote {
 fn command(remote: &Remote, endpoint: &str, run: Option<&str>) -> Result<Command, LiveError> {
     let program = keepsight_runtime::locate_binary(LINK_BINARY).ok_or_else(|| {
         LiveError::Failed(format!(
-            "--connect: no executable `{LINK_BINARY}` next to keepsight or on PATH; build it with \
-             `cargo build --release --workspace`"
+            "--connect: no executable `{LINK_BINARY}` next to keepsight or on PATH; {}",
+            keepsight_runtime::build_hint()
         ))
     })?;
     let mut cmd = Command::new(program);

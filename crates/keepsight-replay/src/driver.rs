@@ -137,7 +137,7 @@ fn replay_in(
     let mut children = Children(Vec::new());
     for (name, binary) in SERVICES {
         let program = keepsight_runtime::locate_binary(binary).ok_or_else(|| {
-            format!("no executable `{binary}` next to keepsight or on PATH; build it with `cargo build --release --workspace`")
+            format!("no executable `{binary}` next to keepsight or on PATH; {}", keepsight_runtime::build_hint())
         })?;
         let launch = Launch {
             program,

@@ -25,7 +25,7 @@ pub mod service_manager;
 pub use error_chain::ErrorChain;
 use keepsight_config::{Config, ConfigError};
 use keepsight_ipc::{Participant, RunNamespace};
-pub use locate::locate_binary;
+pub use locate::{build_command, build_hint, build_hint_for, locate_binary};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -230,7 +230,7 @@ pub fn exec_sibling(binary: &str) -> std::io::Error {
     let Some(program) = locate_binary(binary) else {
         return std::io::Error::new(
             std::io::ErrorKind::NotFound,
-            format!("no executable `{binary}` next to this one or on PATH"),
+            format!("no executable `{binary}` next to this one or on PATH; {}", build_hint()),
         );
     };
     std::process::Command::new(program)

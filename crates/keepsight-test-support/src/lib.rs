@@ -11,6 +11,9 @@
 //! runners in parallel): a file lock in the profile directory lets one build at a time, and
 //! cargo's own lock on the target directory does the rest.
 
+mod python;
+pub use python::{REQUIREMENTS, ensure_venv, python, venv_dir};
+
 use std::fs::File;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -202,6 +205,47 @@ mod tests {
         let layout = BuildLayout::of_test_exe(&exe).unwrap();
         assert!(layout.target_dir.join("CACHEDIR.TAG").is_file());
         assert!(exe.starts_with(&layout.bin_dir));
+    }
+
+    /// No test takes a binary from cargo's `CARGO_BIN_EXE_<name>`: cargo builds only the
+    /// test's own package's binaries for it, and `keepsight` hands subcommands to binaries of
+    /// other packages (`keepsight-media`, `keepsight-bench`, the services), so such a test
+    /// passes after a full build and fails on a fresh clone. Every test gets its binaries
+    /// from [`binary`] or [`bin_dir`], which build them all.
+    #[test]
+    fn no_test_takes_a_binary_from_cargo_bin_exe() {
+        let needle = ["CARGO", "_BIN_", "EXE_"].concat();
+        let mut offenders = Vec::new();
+        for top in ["crates", "services", "examples", "tests"] {
+            visit_rs_files(&workspace().join(top), &mut |path, text| {
+                if text.contains(&needle) {
+                    offenders.push(path.display().to_string());
+                }
+            });
+        }
+        assert!(
+            offenders.is_empty(),
+            "use keepsight_test_support::binary instead of {needle}<name> in: {offenders:?}"
+        );
+    }
+
+    fn visit_rs_files(dir: &Path, visit: &mut dyn FnMut(&Path, &str)) {
+        let Ok(entries) = std::fs::read_dir(dir) else {
+            return;
+        };
+        for entry in entries.flatten() {
+            let path = entry.path();
+            let Ok(kind) = entry.file_type() else {
+                continue;
+            };
+            if kind.is_dir() && entry.file_name() != "target" {
+                visit_rs_files(&path, visit);
+            } else if kind.is_file() && path.extension().is_some_and(|e| e == "rs") {
+                if let Ok(text) = std::fs::read_to_string(&path) {
+                    visit(&path, &text);
+                }
+            }
+        }
     }
 
     /// A fresh directory with a cargo target directory marker at `target/`.

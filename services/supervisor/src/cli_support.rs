@@ -82,8 +82,8 @@ pub fn finish(result: Result<ExitCode, CliError>) -> ExitCode {
 pub fn exec_tool(binary: &str, arg0: &str, args: &[OsString]) -> CliError {
     let Some(program) = keepsight_runtime::locate_binary(binary) else {
         return CliError::Failed(anyhow::anyhow!(
-            "cannot find {binary} next to keepsight or on PATH: build it \
-             (cargo build --release --workspace --bins)"
+            "cannot find {binary} next to keepsight or on PATH: {}",
+            keepsight_runtime::build_hint()
         ));
     };
     let e = std::process::Command::new(&program)

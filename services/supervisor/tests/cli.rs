@@ -6,7 +6,7 @@ use common::config_path;
 use std::process::{Command, Output};
 
 fn keepsight(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_keepsight"))
+    Command::new(keepsight_test_support::binary("keepsight"))
         .args(args)
         .output()
         .expect("binary runs")
@@ -289,4 +289,44 @@ fn record_writes_a_lossless_video_with_truth() {
     assert!(video.metadata().unwrap().len() > 100_000);
     let truth = std::fs::read_to_string(dir.path().join("rec.truth.csv")).unwrap();
     assert!(truth.lines().count() > 100, "one truth row per frame");
+}
+
+/// Every subcommand `keepsight` hands to a sibling binary finds it when the tests run:
+/// the tests get `keepsight` from keepsight-test-support, which builds every workspace
+/// binary, so a subcommand whose binary nothing built fails here, not on a user's machine.
+#[test]
+fn every_dispatched_subcommand_finds_its_binary() {
+    for sub in ["teach", "record", "calibrate", "doctor", "bench"] {
+        let out = keepsight(&[sub, "--help"]);
+        assert!(
+            out.status.success(),
+            "keepsight {sub} --help: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+}
+
+/// A `keepsight` without its siblings names the build command of its own profile.
+#[test]
+fn a_missing_sibling_names_the_build_command_of_the_profile() {
+    let tmp = tempfile::tempdir().unwrap();
+    for (dir, command) in [
+        ("debug", "cargo build --workspace --bins"),
+        ("release", "cargo build --release --workspace --bins"),
+    ] {
+        let bin_dir = tmp.path().join("target").join(dir);
+        std::fs::create_dir_all(&bin_dir).unwrap();
+        std::fs::write(tmp.path().join("target/CACHEDIR.TAG"), "").unwrap();
+        let alone = bin_dir.join("keepsight");
+        std::fs::copy(keepsight_test_support::binary("keepsight"), &alone).unwrap();
+        let out = Command::new(&alone)
+            .args(["teach", "--help"])
+            .env("PATH", "/nonexistent")
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(1), "{out:?}");
+        let line = stderr_line(&out);
+        assert!(line.contains("keepsight-media"), "{line}");
+        assert!(line.contains(&format!("`{command}`")), "{dir}: {line}");
+    }
 }

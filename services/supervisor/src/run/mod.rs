@@ -116,7 +116,7 @@ fn locate_programs(
                 ConfigError::new(
                     request.config_path.display().to_string(),
                     key,
-                    format!("no executable `{binary}` next to keepsight or on PATH; build it with `cargo build --release --workspace`"),
+                    format!("no executable `{binary}` next to keepsight or on PATH; {}", keepsight_runtime::build_hint()),
                 )
             })?;
             Ok((kind, program))
