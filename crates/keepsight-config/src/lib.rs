@@ -9,6 +9,8 @@ mod duration;
 mod estimator;
 mod landmark;
 mod link;
+mod link_files;
+mod live;
 mod load;
 mod motor;
 mod plant;
@@ -25,7 +27,14 @@ pub use controller::{ControlLaw, ControllerConfig, EstimatorKind};
 pub use duration::{duration_from_ms, duration_from_s};
 pub use estimator::{EstimatorConfig, PoseFilter, PoseMethod};
 pub use landmark::LandmarkConfig;
-pub use link::{LINKABLE_TOPICS, LinkConfig, LinkMode, check_endpoint, read_secret_file};
+pub use link::{
+    LINKABLE_TOPICS, LinkConfig, LinkDirection, LinkMode, check_endpoint, is_loopback_endpoint,
+    publisher_of,
+};
+pub use link_files::{
+    UserPassword, parse_credential, read_credential_file, read_secret_file, read_token_file,
+};
+pub use live::{LiveConfig, MAX_LIVE_CLIENTS, MAX_LIVE_QUEUE_MESSAGES, MAX_SLOW_CLIENT_TIMEOUT_MS};
 pub use load::{ConfigError, apply_override, load, load_then, parse, parse_then};
 pub use motor::{BAUD_RATES, MotorConfig, MotorEmulatorConfig, MotorProtocol, WheelSide};
 pub use plant::{Integrator, PlantConfig, PlantKind};
@@ -71,6 +80,8 @@ pub struct Config {
     pub record: RecordConfig,
     /// The link to other hosts (split pipeline, ground station).
     pub link: LinkConfig,
+    /// The limits of the `--live` Foxglove server.
+    pub live: LiveConfig,
 }
 
 impl Config {
@@ -120,6 +131,7 @@ impl Config {
         );
         self.record.validate(&mut v);
         self.link.validate(&mut v);
+        self.live.validate(&mut v);
         v.finish()?;
         self.validate_cross_section()
     }
@@ -157,6 +169,16 @@ impl Config {
              link.token_file to a file of 32 hexadecimal digits (e.g. `openssl rand -hex 16`)"
                 .into()
         });
+        v.check(
+            self.link.credential_file.is_some(),
+            "link.credential_file",
+            || {
+                "a split pipeline imports topics that move the robot from the other host, which \
+             needs an authenticated link: set link.credential_file to a file of one \
+             `user:password` line, the same on both hosts (mode 0600)"
+                    .into()
+            },
+        );
     }
 
     fn validate_cross_section(&self) -> Result<(), (String, String)> {

@@ -1,10 +1,11 @@
 //! `[link]`: the run's link to other hosts (a second supervisor running the other half of
 //! the pipeline, or a ground station watching), carried by Zenoh.
 
+use crate::link_files::{read_credential_file, read_token_file};
+use crate::supervisor::SupervisorConfig;
 use crate::validate::Validator;
 use serde::{Deserialize, Serialize};
-use std::os::unix::fs::PermissionsExt;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 /// The topics that may cross a link. `camera/frame` stays on the camera's host: it has one
 /// publisher slot (the link would need a second) and a frame is ~300 KB at 640x480.
@@ -14,6 +15,26 @@ pub const LINKABLE_TOPICS: [&str; 4] = [
     "plant/state",
     "control/status",
 ];
+
+/// The service (a name of `supervisor.services`) that publishes a linkable `topic`.
+pub fn publisher_of(topic: &str) -> Option<&'static str> {
+    match topic {
+        "vision/pose" => Some("pose-estimator"),
+        "control/command" | "control/status" => Some("controller"),
+        "plant/state" => Some("plant"),
+        _ => None,
+    }
+}
+
+/// Which way a linked topic crosses this host's link: out when its publisher runs here,
+/// in when it runs on the other host of a split pipeline. Never both.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LinkDirection {
+    /// This host publishes the topic; the link sends it and takes nothing in on it.
+    Export,
+    /// The other host publishes it; the link takes it in (from an authenticated peer).
+    Import,
+}
 
 /// How this host's Zenoh session takes part in the Zenoh network.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -52,12 +73,26 @@ pub struct LinkConfig {
     pub connect: Vec<String>,
     /// The topics that cross the link (both ways); see [`LINKABLE_TOPICS`].
     pub topics: Vec<String>,
-    /// A file holding `user:password`: every Zenoh session to or from this host must then
-    /// authenticate with it (Zenoh's user-password authentication), and only then does the
-    /// run accept `keepsight stop --connect` from another host. Must not be readable by
-    /// group or others.
+    /// A file holding `user:password`, the credential of the *pipeline* role: the other
+    /// half of a split pipeline (and a ground station given it) presents it. Every Zenoh
+    /// session to this host must then authenticate (Zenoh's user-password authentication)
+    /// with it or with `ground_credential_file`. Required by a split pipeline. A regular file
+    /// of the user running keepsight, mode 0600, one line.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub credential_file: Option<PathBuf>,
+    /// A file holding `user:password` (another user name than `credential_file`'s), the
+    /// credential of the *ground* role: a ground station that presents it reads the linked
+    /// topics and the run's info, may ask the run to stop (`ground_may_stop`), and nothing
+    /// it publishes is ever imported (Zenoh's access control drops it). Same file rules.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ground_credential_file: Option<PathBuf>,
+    /// Whether a ground station of the ground role may stop the run (`keepsight stop
+    /// --connect`). The pipeline role always may.
+    pub ground_may_stop: bool,
+    /// Accept a link that listens on a non-loopback address without any credential (anyone
+    /// who reaches it reads the linked topics and the run's info; nothing it sends is
+    /// imported, and it cannot stop the run). Without this key such a link is refused.
+    pub allow_unauthenticated: bool,
     /// A file holding the run token (32 hexadecimal digits) that both halves of a split
     /// pipeline stamp into their samples; required when `supervisor.services` runs part of
     /// the pipeline. Must not be readable by group or others.
@@ -74,25 +109,12 @@ impl Default for LinkConfig {
             connect: Vec::new(),
             topics: LINKABLE_TOPICS.iter().map(|t| (*t).to_owned()).collect(),
             credential_file: None,
+            ground_credential_file: None,
+            ground_may_stop: true,
+            allow_unauthenticated: false,
             token_file: None,
         }
     }
-}
-
-/// Checks that a secret file is a regular file only its owner can read; returns its text.
-pub fn read_secret_file(path: &Path) -> Result<String, String> {
-    let meta = std::fs::metadata(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    if !meta.is_file() {
-        return Err(format!("{}: not a regular file", path.display()));
-    }
-    let mode = meta.permissions().mode() & 0o777;
-    if mode & 0o077 != 0 {
-        return Err(format!(
-            "{}: readable by group or others (mode {mode:04o}); `chmod 600` it",
-            path.display()
-        ));
-    }
-    std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))
 }
 
 /// Checks a Zenoh endpoint of the form `tcp/HOST:PORT` (the transport this build carries);
@@ -127,13 +149,129 @@ pub fn check_endpoint(endpoint: &str) -> Result<(), String> {
     }
 }
 
+/// The host of a `tcp/HOST:PORT` endpoint (without IPv6 brackets), if it has that form.
+fn endpoint_host(endpoint: &str) -> Option<&str> {
+    let (_, address) = endpoint.split_once('/')?;
+    let (host, _) = address.rsplit_once(':')?;
+    Some(host.trim_start_matches('[').trim_end_matches(']'))
+}
+
+/// Whether a `tcp/HOST:PORT` endpoint names a loopback address (`127.0.0.0/8`, `::1`,
+/// `localhost`): only this machine can reach a link listening there. Any other host,
+/// `0.0.0.0` and `[::]` (every interface) included, is reachable from the network.
+pub fn is_loopback_endpoint(endpoint: &str) -> bool {
+    endpoint_host(endpoint).is_some_and(|host| {
+        host.eq_ignore_ascii_case("localhost")
+            || host
+                .parse::<std::net::IpAddr>()
+                .is_ok_and(|a| a.is_loopback())
+    })
+}
+
 impl LinkConfig {
     /// Whether `topic` crosses the link of a run with this section.
     pub fn carries(&self, topic: &str) -> bool {
         self.enabled && self.topics.iter().any(|t| t == topic)
     }
 
+    /// Which way `topic` crosses this host's link, given the services this host runs:
+    /// imported when its publisher runs on the other host, else exported; `None` when the
+    /// link does not carry it. A host that runs the whole pipeline imports nothing.
+    pub fn direction(&self, topic: &str, supervisor: &SupervisorConfig) -> Option<LinkDirection> {
+        if !self.carries(topic) {
+            return None;
+        }
+        let publisher = publisher_of(topic)?;
+        Some(if supervisor.runs(publisher) {
+            LinkDirection::Export
+        } else {
+            LinkDirection::Import
+        })
+    }
+
+    /// The linked topics this host imports (see [`LinkConfig::direction`]).
+    pub fn imports(&self, supervisor: &SupervisorConfig) -> Vec<String> {
+        self.topics
+            .iter()
+            .filter(|t| self.direction(t, supervisor) == Some(LinkDirection::Import))
+            .cloned()
+            .collect()
+    }
+
+    /// Whether every Zenoh session to this host must authenticate (some credential is set).
+    pub fn authenticated(&self) -> bool {
+        self.credential_file.is_some() || self.ground_credential_file.is_some()
+    }
+
+    /// The endpoints of `link.listen` that the network can reach (not loopback).
+    pub fn exposed_endpoints(&self) -> Vec<&str> {
+        self.listen
+            .iter()
+            .map(String::as_str)
+            .filter(|e| !is_loopback_endpoint(e))
+            .collect()
+    }
+
+    /// What a run with this section must warn about at start and in `summary.json`: a link
+    /// reachable from the network without a credential, accepted by
+    /// `link.allow_unauthenticated`.
+    pub fn warnings(&self) -> Vec<String> {
+        let exposed = self.exposed_endpoints();
+        if !self.enabled || self.authenticated() || exposed.is_empty() {
+            return Vec::new();
+        }
+        vec![format!(
+            "link.allow_unauthenticated = true: the link listens on {} without a credential: \
+             anyone who reaches it reads every linked topic and the run's info (nothing it \
+             sends is imported, and it cannot stop the run)",
+            exposed.join(", ")
+        )]
+    }
+
+    /// Reads every file the section names exactly as the link and the supervisor read them
+    /// at start (owner, mode, content; two credentials need two user names); returns (key,
+    /// reason) for the first that is unusable. `keepsight check` and `run` call it.
+    pub fn check_files(&self) -> Result<(), (String, String)> {
+        fn fail(key: &'static str) -> impl Fn(String) -> (String, String) {
+            move |reason| (key.to_owned(), reason)
+        }
+        if let Some(f) = &self.token_file {
+            read_token_file(f).map_err(fail("link.token_file"))?;
+        }
+        if !self.enabled {
+            return Ok(());
+        }
+        let pipeline = self
+            .credential_file
+            .as_deref()
+            .map(read_credential_file)
+            .transpose()
+            .map_err(fail("link.credential_file"))?;
+        let ground = self
+            .ground_credential_file
+            .as_deref()
+            .map(read_credential_file)
+            .transpose()
+            .map_err(fail("link.ground_credential_file"))?;
+        if let (Some(p), Some(g)) = (&pipeline, &ground)
+            && p.user == g.user
+        {
+            return Err(fail("link.ground_credential_file")(format!(
+                "names the user `{}` as link.credential_file does: the roles are told apart by \
+                 the user name, so give the ground station a user of its own",
+                g.user
+            )));
+        }
+        Ok(())
+    }
+
     pub(crate) fn validate(&self, v: &mut Validator) {
+        self.validate_endpoints(v);
+        self.validate_topics(v);
+        self.validate_authentication(v);
+    }
+
+    fn validate_endpoints(&self, v: &mut Validator) {
         for (key, list) in [
             ("link.listen", &self.listen),
             ("link.connect", &self.connect),
@@ -149,6 +287,9 @@ impl LinkConfig {
             "link.listen",
             || "the link is enabled but has no endpoint: give link.listen or link.connect".into(),
         );
+    }
+
+    fn validate_topics(&self, v: &mut Validator) {
         for (i, topic) in self.topics.iter().enumerate() {
             v.check(
                 LINKABLE_TOPICS.contains(&topic.as_str()),
@@ -170,20 +311,51 @@ impl LinkConfig {
                 format!("`{topic}` is listed twice")
             });
         }
+    }
+
+    /// A link the network can reach needs a credential unless explicitly accepted.
+    fn validate_authentication(&self, v: &mut Validator) {
         for (key, file) in [
             ("link.credential_file", &self.credential_file),
+            ("link.ground_credential_file", &self.ground_credential_file),
             ("link.token_file", &self.token_file),
         ] {
             if let Some(f) = file {
                 v.check(!f.as_os_str().is_empty(), key, || "is empty".into());
             }
         }
+        if !self.enabled {
+            return;
+        }
+        let exposed = self.exposed_endpoints();
+        v.check(
+            self.authenticated() || exposed.is_empty() || self.allow_unauthenticated,
+            "link.listen",
+            || {
+                format!(
+                    "{} is reachable from the network and the link has no credential: set \
+                     link.credential_file (and link.ground_credential_file for ground stations), \
+                     listen on a loopback address, or accept an open link with \
+                     link.allow_unauthenticated = true",
+                    exposed.join(", ")
+                )
+            },
+        );
+        v.check(
+            !(self.allow_unauthenticated && self.authenticated()),
+            "link.allow_unauthenticated",
+            || {
+                "the link has a credential, so every session authenticates and this key means \
+                 nothing: remove it (or the credential)"
+                    .into()
+            },
+        );
     }
 }
 
 #[cfg(test)]
 mod tests {
-    use super::check_endpoint;
+    use super::{check_endpoint, is_loopback_endpoint};
 
     #[test]
     fn endpoints_are_tcp_host_port() {
@@ -206,6 +378,26 @@ mod tests {
         ] {
             let e = check_endpoint(bad).unwrap_err();
             assert!(e.contains(why), "{bad}: {e}");
+        }
+    }
+
+    #[test]
+    fn only_loopback_endpoints_are_private_to_this_machine() {
+        for private in [
+            "tcp/127.0.0.1:7447",
+            "tcp/127.1.2.3:1",
+            "tcp/[::1]:7447",
+            "tcp/localhost:9",
+        ] {
+            assert!(is_loopback_endpoint(private), "{private}");
+        }
+        for exposed in [
+            "tcp/0.0.0.0:7447",
+            "tcp/[::]:7447",
+            "tcp/192.168.1.20:7447",
+            "tcp/robot.local:7447",
+        ] {
+            assert!(!is_loopback_endpoint(exposed), "{exposed}");
         }
     }
 }

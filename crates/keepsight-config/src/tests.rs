@@ -387,6 +387,20 @@ fn a_split_pipeline_needs_a_link_realtime_and_a_token() {
         &[split, linked[0], linked[1], "scenario.timing=\"realtime\""],
     );
     assert_eq!(e.key, "link.token_file");
+    let e = err(
+        "",
+        &[
+            split,
+            linked[0],
+            linked[1],
+            "scenario.timing=\"realtime\"",
+            "link.token_file=\"/etc/t\"",
+        ],
+    );
+    assert_eq!(
+        e.key, "link.credential_file",
+        "imports need an authenticated link"
+    );
     let ok = parse(
         "t.toml",
         "",
@@ -396,11 +410,30 @@ fn a_split_pipeline_needs_a_link_realtime_and_a_token() {
             linked[1],
             "scenario.timing=\"realtime\"",
             "link.token_file=\"/etc/t\"",
+            "link.credential_file=\"/etc/c\"",
         ]
         .map(String::from),
     )
     .unwrap();
     assert!(ok.supervisor.split() && !ok.supervisor.runs("camera") && ok.supervisor.runs("plant"));
+    // The control host takes in only what the camera host publishes; it sends the rest.
+    assert_eq!(ok.link.imports(&ok.supervisor), ["vision/pose"]);
+    assert_eq!(
+        ok.link.direction("control/command", &ok.supervisor),
+        Some(crate::LinkDirection::Export)
+    );
+    let mut camera_host = ok.clone();
+    camera_host.supervisor.services = Some(vec!["camera".into(), "pose-estimator".into()]);
+    assert_eq!(
+        camera_host.link.imports(&camera_host.supervisor),
+        ["control/command", "plant/state", "control/status"]
+    );
+    let mut whole = ok.clone();
+    whole.supervisor.services = None;
+    assert!(
+        whole.link.imports(&whole.supervisor).is_empty(),
+        "a host that runs the whole pipeline imports nothing"
+    );
     let e = err(
         "",
         &["supervisor.services=[\"camera\",\"controller\",\"plant\"]"],
@@ -431,4 +464,44 @@ fn link_endpoints_and_topics_are_checked() {
     assert!(e.reason.contains("twice"), "{e:?}");
     let e = err("", &["link.mode=\"mesh\""]);
     assert_eq!(e.key, "link.mode");
+    // Reachable from the network without a credential: refused unless accepted explicitly.
+    let open = ["link.enabled=true", "link.listen=[\"tcp/0.0.0.0:7447\"]"];
+    let e = err("", &open);
+    assert_eq!(e.key, "link.listen");
+    assert!(
+        e.reason.contains("link.credential_file") && e.reason.contains("tcp/0.0.0.0:7447"),
+        "{}",
+        e.reason
+    );
+    let accepted = parse(
+        "t.toml",
+        "",
+        &[open[0], open[1], "link.allow_unauthenticated=true"].map(String::from),
+    )
+    .unwrap();
+    assert_eq!(accepted.link.warnings().len(), 1);
+    let loopback = parse(
+        "t.toml",
+        "",
+        &["link.enabled=true", "link.listen=[\"tcp/127.0.0.1:7447\"]"].map(String::from),
+    )
+    .unwrap();
+    assert!(loopback.link.warnings().is_empty());
+    let guarded = parse(
+        "t.toml",
+        "",
+        &[open[0], open[1], "link.credential_file=\"/etc/c\""].map(String::from),
+    )
+    .unwrap();
+    assert!(guarded.link.warnings().is_empty() && guarded.link.authenticated());
+    let e = err(
+        "",
+        &[
+            open[0],
+            open[1],
+            "link.credential_file=\"/etc/c\"",
+            "link.allow_unauthenticated=true",
+        ],
+    );
+    assert_eq!(e.key, "link.allow_unauthenticated");
 }
