@@ -66,9 +66,42 @@ pub fn refusal(facts: BaseFacts, uid: u32) -> Option<String> {
     None
 }
 
+/// Where a base directory's path comes from, for its error messages.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BaseOrigin {
+    /// `$KEEPSIGHT_IPC_DIR` names it.
+    Env,
+    /// The default `/tmp/keepsight-<uid>` (`KEEPSIGHT_IPC_DIR` is not set).
+    Default,
+    /// The caller chose it (a test, a tool with its own directory).
+    Given,
+}
+
+impl BaseOrigin {
+    /// Where `base` comes from in this process.
+    pub fn of(base: &Path) -> Self {
+        let env = std::env::var_os(IPC_BASE_ENV).filter(|v| !v.is_empty());
+        match env {
+            Some(v) if Path::new(&v) == base => BaseOrigin::Env,
+            None if base == default_ipc_base() => BaseOrigin::Default,
+            _ => BaseOrigin::Given,
+        }
+    }
+
+    /// The words after the path in an error: where it comes from.
+    pub fn describe(self) -> &'static str {
+        match self {
+            BaseOrigin::Env => " (from KEEPSIGHT_IPC_DIR)",
+            BaseOrigin::Default => " (the default: KEEPSIGHT_IPC_DIR is not set)",
+            BaseOrigin::Given => "",
+        }
+    }
+}
+
 fn refused(base: &Path, reason: String) -> IpcError {
     IpcError::BaseDir {
         path: base.display().to_string(),
+        origin: BaseOrigin::of(base),
         reason,
     }
 }
@@ -180,5 +213,36 @@ mod tests {
             .unwrap();
         let e = prepare(&base).unwrap_err().to_string();
         assert!(e.contains(IPC_BASE_ENV) && e.contains("writable"), "{e}");
+    }
+
+    #[test]
+    fn the_error_names_where_the_path_comes_from() {
+        let refused_as = |origin: BaseOrigin| {
+            IpcError::BaseDir {
+                path: "/tmp/keepsight-1000".into(),
+                origin,
+                reason: "is owned by uid 0, not by you (uid 1000)".into(),
+            }
+            .to_string()
+        };
+        let default = refused_as(BaseOrigin::Default);
+        assert!(
+            default.starts_with(
+                "IPC base directory /tmp/keepsight-1000 (the default: KEEPSIGHT_IPC_DIR is not \
+                 set) is owned by uid 0"
+            ),
+            "{default}"
+        );
+        assert!(default.contains("remove it"), "{default}");
+        let env = refused_as(BaseOrigin::Env);
+        assert!(
+            env.starts_with("IPC base directory /tmp/keepsight-1000 (from KEEPSIGHT_IPC_DIR) is"),
+            "{env}"
+        );
+        assert!(env.contains("point KEEPSIGHT_IPC_DIR at"), "{env}");
+        assert_eq!(
+            BaseOrigin::of(Path::new("/nonexistent/keepsight-base")),
+            BaseOrigin::Given
+        );
     }
 }

@@ -85,14 +85,18 @@ pub enum IpcError {
         /// iceoryx2's error.
         detail: String,
     },
-    /// The base directory of the run namespaces cannot be used safely.
+    /// The base directory of the run namespaces cannot be used safely. The message names
+    /// where its path comes from (`KEEPSIGHT_IPC_DIR`, or the default when it is not set).
     #[error(
-        "IPC base directory {path} {reason}: point KEEPSIGHT_IPC_DIR at a private directory of \
-         your own, e.g. `export KEEPSIGHT_IPC_DIR=$(mktemp -d /tmp/ks.XXXXXX)`"
+        "IPC base directory {path}{} {reason}: {}",
+        origin.describe(),
+        base_dir_fix(*origin)
     )]
     BaseDir {
         /// The base directory.
         path: String,
+        /// Where the path comes from.
+        origin: crate::base_dir::BaseOrigin,
         /// Why it was refused.
         reason: String,
     },
@@ -118,6 +122,20 @@ pub enum IpcError {
         /// The OS error.
         source: std::io::Error,
     },
+}
+
+/// What to do about an unusable base directory, by where its path comes from.
+fn base_dir_fix(origin: crate::base_dir::BaseOrigin) -> &'static str {
+    match origin {
+        crate::base_dir::BaseOrigin::Default => {
+            "remove it (or make it yours with mode 0700), or set KEEPSIGHT_IPC_DIR to a private \
+             directory of your own, e.g. `export KEEPSIGHT_IPC_DIR=$(mktemp -d /tmp/ks.XXXXXX)`"
+        }
+        _ => {
+            "point KEEPSIGHT_IPC_DIR at a private directory of your own, e.g. \
+             `export KEEPSIGHT_IPC_DIR=$(mktemp -d /tmp/ks.XXXXXX)`"
+        }
+    }
 }
 
 impl IpcError {

@@ -27,11 +27,13 @@ pub mod signals;
 mod stale;
 pub mod wait;
 
-pub use base_dir::{DEFAULT_IPC_BASE_PREFIX, IPC_BASE_ENV, default_ipc_base, ipc_base};
+pub use base_dir::{BaseOrigin, DEFAULT_IPC_BASE_PREFIX, IPC_BASE_ENV, default_ipc_base, ipc_base};
 pub use clock::monotonic_ns;
 pub use contract::Contract;
 pub use error::IpcError;
-pub use namespace::{CleanupReport, NodeInfo, RUN_ID_ENV, RunNamespace, SHM_DIR};
+pub use namespace::{
+    CleanupReport, NodeInfo, RUN_ID_ENV, RunNamespace, SELF_MANAGED_FILE, SHM_DIR,
+};
 pub use origin::{Credentials, INCARNATION_ENV, RUN_TOKEN_ENV, RunToken, admits};
 pub use ports::{
     DATA_EVENT, Frame, FrameLoan, FramePublisher, FrameSubscriber, Ipc, PUBLISHER_DEAD_EVENT,

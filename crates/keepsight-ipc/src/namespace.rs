@@ -15,6 +15,10 @@ pub const RUN_ID_ENV: &str = "KEEPSIGHT_RUN_ID";
 /// Where iceoryx2 puts its shared-memory segments on Linux.
 pub const SHM_DIR: &str = "/dev/shm";
 const CONTRACT_FILE: &str = "keepsight-contract";
+/// File in a run's root directory when a joining process created the namespace (a service
+/// started on its own, a probe, a tool) rather than its owner ([`RunNamespace::create`]): then
+/// the last process to leave removes it ([`RunNamespace::leave`]).
+pub const SELF_MANAGED_FILE: &str = ".keepsight-self-managed";
 /// Longest `root dir + 2 x run id` (bytes) that keeps iceoryx2's Unix-socket paths under the
 /// kernel's 108-byte limit: the run id appears in the root path and in the socket prefix
 /// (measured: 64 works, 68 fails with `ResourceCreationFailed`).
@@ -151,7 +155,7 @@ impl RunNamespace {
             path: self.root.display().to_string(),
             source,
         };
-        self.ensure_root()?;
+        self.ensure_root(true)?;
         let path = self.root.join(CONTRACT_FILE);
         let ours = crate::contract::Contract::of_this_build();
         match std::fs::read_to_string(&path) {
@@ -243,7 +247,7 @@ impl RunNamespace {
         base_dir::prepare(self.base())?;
         match std::fs::symlink_metadata(&self.root) {
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
-                self.ensure_root().inspect_err(|_| {
+                self.ensure_root(false).inspect_err(|_| {
                     let _ = self.remove_all();
                 })
             }
@@ -256,8 +260,9 @@ impl RunNamespace {
     }
 
     /// Creates the root directory with its marker if it is missing (the first process of a
-    /// run does), after checking the base directory.
-    fn ensure_root(&self) -> Result<(), IpcError> {
+    /// run does), after checking the base directory. `self_managed`: created by a process
+    /// that joins it, not by its owner ([`SELF_MANAGED_FILE`]).
+    fn ensure_root(&self, self_managed: bool) -> Result<(), IpcError> {
         let io = |operation, source| IpcError::Io {
             run_id: self.run_id.clone(),
             operation,
@@ -283,6 +288,21 @@ impl RunNamespace {
             current_uid()
         )
         .map_err(|e| io("write marker in", e))?;
+        if self_managed {
+            std::fs::OpenOptions::new()
+                .write(true)
+                .create_new(true)
+                .mode(0o600)
+                .open(self.root.join(SELF_MANAGED_FILE))
+                .and_then(|mut f| {
+                    writeln!(
+                        f,
+                        "created by pid {} joining it; the last process to leave removes the namespace",
+                        std::process::id()
+                    )
+                })
+                .map_err(|e| io("create self-managed mark in", e))?;
+        }
         // iceoryx2 creates its management segment with the first node, world-writable
         // (hard-coded); create it now through a short-lived node and restrict it at once.
         let probe: NodeName = "keepsight-namespace"
@@ -392,6 +412,27 @@ impl RunNamespace {
     /// Whether any node of this namespace is alive.
     pub fn has_alive_nodes(&self) -> bool {
         self.nodes().iter().any(|n| n.alive)
+    }
+
+    /// Whether a process that joined this namespace created it (not its owner, see
+    /// [`SELF_MANAGED_FILE`]), as proven by its marker.
+    pub fn is_self_managed(&self) -> bool {
+        stale::prove_run_root(&self.root, &self.run_id, current_uid()).is_ok()
+            && std::fs::symlink_metadata(self.root.join(SELF_MANAGED_FILE))
+                .is_ok_and(|m| m.is_file() && m.uid() == current_uid())
+    }
+
+    /// Called by a participant of a self-managed namespace once its node is gone: when no
+    /// node of the namespace is alive any more, removes what the namespace created
+    /// ([`Self::remove_all`]; iceoryx2's management segment and the root directory remain
+    /// otherwise). Returns whether it removed the namespace. A namespace with an owner
+    /// (`keepsight run`) is never touched: its owner removes it.
+    pub fn leave(&self) -> bool {
+        if !self.is_self_managed() || self.has_alive_nodes() {
+            return false;
+        }
+        self.cleanup_dead_nodes();
+        self.remove_all().is_ok()
     }
 
     /// Removes what earlier runs left behind; returns the run ids cleaned.
@@ -559,6 +600,26 @@ mod tests {
         );
         ns.remove_all().unwrap();
         assert!(ns.leftovers().is_empty(), "{:?}", ns.leftovers());
+    }
+
+    #[test]
+    fn a_namespace_its_first_participant_created_goes_with_its_last() {
+        let (_base, ns) = scratch("joined");
+        let first = crate::Participant::join_with(&ns, "first", Default::default()).unwrap();
+        assert!(ns.is_self_managed());
+        let second = crate::Participant::join_with(&ns, "second", Default::default()).unwrap();
+        drop(first);
+        assert!(!ns.leftovers().is_empty(), "removed while a node was alive");
+        drop(second);
+        assert!(ns.leftovers().is_empty(), "{:?}", ns.leftovers());
+
+        // An owned namespace stays for its owner to remove.
+        let (_base, owned) = scratch("owned");
+        owned.create().unwrap();
+        drop(crate::Participant::join_with(&owned, "service", Default::default()).unwrap());
+        assert!(!owned.is_self_managed());
+        assert!(owned.root().join(MARKER_FILE).exists());
+        owned.remove_all().unwrap();
     }
 
     #[test]

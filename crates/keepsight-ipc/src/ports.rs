@@ -30,11 +30,26 @@ pub const PUBLISHER_DEAD_EVENT: EventId = EventId::new(2);
 pub const REHEARSAL_EVENT: EventId = EventId::new(3);
 const MAX_EVENT_ID: usize = 3;
 
-/// One process's membership in a run: an iceoryx2 node in the run's namespace.
+/// One process's membership in a run: an iceoryx2 node in the run's namespace. Dropped as
+/// the last node of a namespace that a joining process created (a service started on its
+/// own, not by `keepsight run`), it removes the namespace ([`RunNamespace::leave`]).
 pub struct Participant {
-    node: Node<Ipc>,
+    node: std::mem::ManuallyDrop<Node<Ipc>>,
     run_id: String,
     credentials: Credentials,
+    self_managed: Option<RunNamespace>,
+}
+
+impl Drop for Participant {
+    fn drop(&mut self) {
+        // SAFETY: the node is dropped once, here, and not used afterwards.
+        unsafe { std::mem::ManuallyDrop::drop(&mut self.node) };
+        if let Some(ns) = self.self_managed.take()
+            && ns.leave()
+        {
+            tracing::debug!(run_id = ns.run_id(), "last to leave: removed the namespace");
+        }
+    }
 }
 
 impl Participant {
@@ -63,9 +78,10 @@ impl Participant {
             .create::<Ipc>()
             .map_err(|e| IpcError::port("node", "create node", e))?;
         Ok(Participant {
-            node,
+            node: std::mem::ManuallyDrop::new(node),
             run_id: ns.run_id().to_owned(),
             credentials,
+            self_managed: ns.is_self_managed().then(|| ns.clone()),
         })
     }
 
