@@ -45,6 +45,29 @@ pub fn encode(h: &FrameHeader, pixels: &[u8], quality: u32) -> Result<Vec<u8>, S
     Ok(out)
 }
 
+/// The width and height a JPEG image declares, read from its header without decoding it.
+pub fn size(jpeg: &[u8]) -> Result<(u32, u32), String> {
+    let mut decoder = jpeg_decoder::Decoder::new(jpeg);
+    decoder
+        .read_info()
+        .map_err(|e| format!("not a JPEG image: {e}"))?;
+    let info = decoder.info().ok_or("not a JPEG image")?;
+    Ok((u32::from(info.width), u32::from(info.height)))
+}
+
+/// Decodes a JPEG frame to gray8 pixels (stride = width); returns (width, height, pixels).
+/// Its header is read first: an image larger than `max_pixels` is refused before any
+/// pixel buffer is allocated.
+pub fn decode_gray_at_most(jpeg: &[u8], max_pixels: usize) -> Result<(u32, u32, Vec<u8>), String> {
+    let (w, h) = size(jpeg)?;
+    if w as usize * h as usize > max_pixels {
+        return Err(format!(
+            "the JPEG image is {w}x{h}, more than the {max_pixels} pixels expected"
+        ));
+    }
+    decode_gray(jpeg)
+}
+
 /// Decodes a JPEG frame to gray8 pixels (stride = width); returns (width, height, pixels).
 pub fn decode_gray(jpeg: &[u8]) -> Result<(u32, u32, Vec<u8>), String> {
     let mut decoder = jpeg_decoder::Decoder::new(jpeg);

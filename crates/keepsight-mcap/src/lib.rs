@@ -6,7 +6,8 @@
 //!   (and the raw JSON back to messages, bit-exact).
 //! - [`RecordingWriter`]: chunked, compressed, a chunk at least every second.
 //! - [`Capture`]: records a live run from its own iceoryx2 node, with bounded memory.
-//! - [`RecordingFile`]: reads a recording back (replay, tests), naming what is wrong.
+//! - [`RecordingFile`]: reads a recording back (replay, tests), streamed with bounded memory
+//!   ([`stream`]), naming what is wrong and where.
 
 pub mod capture;
 pub mod channels;
@@ -16,12 +17,13 @@ pub mod logs;
 pub mod raw;
 pub mod reader;
 pub mod scene;
+pub mod stream;
 pub mod take;
 pub mod writer;
 
 pub use capture::{Capture, CaptureRequest, CaptureSummary, EventSink};
 pub use channels::{Channel, ChannelSpec, encode_foxglove};
 pub use logs::{EventLayer, EventTap};
-pub use reader::{ReadError, RecordedChannel, RecordedMessage, RecordingFile};
+pub use reader::{Item, ReadError, RecordedChannel, RecordedMessage, RecordingFile, Walked};
 pub use take::FrameLoss;
 pub use writer::{ChannelStats, RecordingWriter, WriteError};
