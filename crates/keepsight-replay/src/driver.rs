@@ -4,10 +4,10 @@
 //! `--record`, the replay itself is recorded by the same capture as a run (and frame k+1
 //! waits until the recorder has taken frame k, so the new file has every frame).
 
-use foxglove::Decode;
-use foxglove::messages as fg;
+use crate::ReplayError;
+use crate::frames::{FramePairer, MAX_FRAME_BYTES};
 use keepsight_ipc::{Credentials, Participant, RunNamespace, RunToken, Subscriber};
-use keepsight_mcap::{Capture, CaptureRequest, Channel, RecordingFile, raw};
+use keepsight_mcap::{Capture, CaptureRequest, Item, RecordingFile};
 use keepsight_msgs::{
     ControlStatus, FrameHeader, PoseEstimate, RecorderAck, VelocityCommand, topics,
 };
@@ -56,18 +56,23 @@ pub struct RecordReplay {
     pub config: keepsight_config::Config,
 }
 
+fn failed(e: impl ToString) -> ReplayError {
+    ReplayError::Failed(e.to_string())
+}
+
 /// Replays every recorded frame `wanted` accepts through the services started with
 /// `config_path` and `overrides`; their logs go to `log_dir`. `record`: record the replay.
+/// Damage found in the file on the way is bad input, as in the first pass.
 pub fn replay(
     file: &RecordingFile,
     (config_path, overrides): (&Path, &[String]),
     log_dir: &Path,
     record: Option<&RecordReplay>,
     wanted: impl Fn(u64) -> bool,
-) -> Result<Vec<Replayed>, String> {
+) -> Result<Vec<Replayed>, ReplayError> {
     let run_id = RunNamespace::fresh_run_id(std::process::id());
-    let ns = RunNamespace::new(&run_id).map_err(|e| e.to_string())?;
-    ns.create().map_err(|e| e.to_string())?;
+    let ns = RunNamespace::new(&run_id).map_err(failed)?;
+    ns.create().map_err(failed)?;
     // Like a run: what dead earlier runs of this user left behind goes first.
     let stale = ns.remove_stale_runs();
     if !stale.is_empty() {
@@ -81,6 +86,42 @@ pub fn replay(
     result
 }
 
+/// The replay's own ports: the frames it feeds, what it waits for after each.
+struct Ports {
+    frames: keepsight_ipc::FramePublisher,
+    poses: Subscriber<PoseEstimate>,
+    commands: Subscriber<VelocityCommand>,
+    status: Subscriber<ControlStatus>,
+    acks: Option<Subscriber<RecorderAck>>,
+}
+
+impl Ports {
+    fn open(me: &Participant, recorded: bool) -> Result<Self, String> {
+        let e = |e: keepsight_ipc::IpcError| e.to_string();
+        Ok(Ports {
+            frames: me
+                .frame_publisher(topics::CAMERA_FRAME, MAX_FRAME_BYTES)
+                .map_err(e)?,
+            poses: me.subscriber(topics::VISION_POSE).map_err(e)?,
+            commands: me.subscriber(topics::CONTROL_COMMAND).map_err(e)?,
+            status: me.subscriber(topics::CONTROL_STATUS).map_err(e)?,
+            acks: match recorded {
+                true => Some(me.subscriber(topics::RECORDER_ACK).map_err(e)?),
+                false => None,
+            },
+        })
+    }
+
+    fn outputs(&self) -> Outputs<'_> {
+        Outputs {
+            poses: &self.poses,
+            commands: &self.commands,
+            status: &self.status,
+            acks: self.acks.as_ref(),
+        }
+    }
+}
+
 fn replay_in(
     ns: &RunNamespace,
     file: &RecordingFile,
@@ -88,44 +129,42 @@ fn replay_in(
     log_dir: &Path,
     record: Option<&RecordReplay>,
     wanted: impl Fn(u64) -> bool,
-) -> Result<Vec<Replayed>, String> {
-    let token = RunToken::generate().map_err(|e| format!("cannot create a run token: {e}"))?;
+) -> Result<Vec<Replayed>, ReplayError> {
+    let token =
+        RunToken::generate().map_err(|e| failed(format!("cannot create a run token: {e}")))?;
     let credentials = Credentials {
         token,
         incarnation: 0,
     };
-    let me = Participant::join_with(ns, "replay", credentials).map_err(|e| e.to_string())?;
+    let me = Participant::join_with(ns, "replay", credentials).map_err(failed)?;
     // Before the services start, like a run's recording.
     let capture = match record {
-        Some(r) => Some(start_capture(
-            ns,
-            credentials,
-            r,
-            config_path,
-            overrides,
-            log_dir,
-        )?),
-        None => None,
-    };
-    let acks: Option<Subscriber<RecorderAck>> = match capture {
-        Some(_) => Some(
-            me.subscriber(topics::RECORDER_ACK)
-                .map_err(|e| e.to_string())?,
+        Some(r) => Some(
+            start_capture(ns, credentials, r, config_path, overrides, log_dir)
+                .map_err(ReplayError::Failed)?,
         ),
         None => None,
     };
-    let frames = me
-        .frame_publisher(topics::CAMERA_FRAME, 16 << 20)
-        .map_err(|e| e.to_string())?;
-    let poses: Subscriber<PoseEstimate> = me
-        .subscriber(topics::VISION_POSE)
-        .map_err(|e| e.to_string())?;
-    let commands: Subscriber<VelocityCommand> = me
-        .subscriber(topics::CONTROL_COMMAND)
-        .map_err(|e| e.to_string())?;
-    let status: Subscriber<ControlStatus> = me
-        .subscriber(topics::CONTROL_STATUS)
-        .map_err(|e| e.to_string())?;
+    let ports = Ports::open(&me, capture.is_some()).map_err(ReplayError::Failed)?;
+    let children = start_services(ns, token, (config_path, overrides), log_dir)
+        .map_err(ReplayError::Failed)?;
+    let result = feed_recording(file, &ports, wanted);
+    drop(children);
+    if let Some(c) = capture {
+        c.finish()
+            .map_err(|e| failed(format!("the replay's recording: {e}")))?
+            .log(true);
+    }
+    result
+}
+
+/// Starts the estimator and the controller and waits until each is ready.
+fn start_services(
+    ns: &RunNamespace,
+    token: RunToken,
+    (config_path, overrides): (&Path, &[String]),
+    log_dir: &Path,
+) -> Result<Children, String> {
     std::fs::create_dir_all(log_dir).map_err(|e| format!("{}: {e}", log_dir.display()))?;
     let mut args = vec![config_path.display().to_string()];
     for o in overrides {
@@ -137,7 +176,10 @@ fn replay_in(
     let mut children = Children(Vec::new());
     for (name, binary) in SERVICES {
         let program = keepsight_runtime::locate_binary(binary).ok_or_else(|| {
-            format!("no executable `{binary}` next to keepsight or on PATH; {}", keepsight_runtime::build_hint())
+            format!(
+                "no executable `{binary}` next to keepsight or on PATH; {}",
+                keepsight_runtime::build_hint()
+            )
         })?;
         let launch = Launch {
             program,
@@ -165,70 +207,44 @@ fn replay_in(
         }
         children.0.push(child);
     }
+    Ok(children)
+}
+
+/// Streams the file and feeds each wanted frame, checked as in the first pass (a header
+/// that disagrees with its image is bad input, never fed).
+fn feed_recording(
+    file: &RecordingFile,
+    ports: &Ports,
+    wanted: impl Fn(u64) -> bool,
+) -> Result<Vec<Replayed>, ReplayError> {
     let mut out = Vec::new();
-    let mut header: Option<FrameHeader> = None;
+    let mut pairer = FramePairer::default();
     let mut failure: Option<String> = None;
-    let fed = file.for_each_message(|c, m| {
+    let fed = file.for_each(|item| {
+        let Item::Message { channel, message } = item else {
+            return Ok(());
+        };
         if failure.is_some() || keepsight_ipc::signals::stop_requested() {
-            return;
+            return Ok(());
         }
-        let pixels = match Channel::from_topic(&c.topic) {
-            Some(Channel::RawFrame) => {
-                header = serde_json::from_slice(&m.data)
-                    .ok()
-                    .and_then(|v| raw::frame_header_from_json(&v).ok());
-                return;
-            }
-            Some(Channel::Image) => match fg::RawImage::decode(&m.data[..]) {
-                Ok(img) => img.data.to_vec(),
-                Err(e) => {
-                    failure = Some(format!("frame image {}: {e}", m.sequence));
-                    return;
-                }
-            },
-            Some(Channel::CompressedImage) => {
-                match fg::CompressedImage::decode(&m.data[..])
-                    .map_err(|e| e.to_string())
-                    .and_then(|img| keepsight_mcap::jpeg::decode_gray(&img.data))
-                {
-                    Ok((_, _, px)) => px,
-                    Err(e) => {
-                        failure = Some(format!("frame image {}: {e}", m.sequence));
-                        return;
-                    }
-                }
-            }
-            _ => return,
+        let Some(frame) = pairer.take(channel, &message.data, true)? else {
+            return Ok(());
         };
-        let Some(mut h) = header.take() else { return };
-        if !wanted(h.seq) {
-            return;
+        if wanted(frame.header.seq) {
+            let pixels = frame.pixels.unwrap_or_default();
+            match feed(&ports.frames, ports.outputs(), frame.header, &pixels) {
+                Ok(r) => out.push(r),
+                Err(e) => failure = Some(e),
+            }
         }
-        if pixels.len() != h.payload_len() {
-            // A JPEG frame decodes to gray8 at stride = width.
-            h.stride_bytes = h.width_px;
-            h.pixel_format = keepsight_msgs::PixelFormat::Gray8;
-        }
-        let outputs = Outputs {
-            poses: &poses,
-            commands: &commands,
-            status: &status,
-            acks: acks.as_ref(),
-        };
-        match feed(&frames, outputs, h, &pixels) {
-            Ok(r) => out.push(r),
-            Err(e) => failure = Some(e),
-        }
+        Ok(())
     });
-    drop(children);
-    if let Some(c) = capture {
-        c.finish()
-            .map_err(|e| format!("the replay's recording: {e}"))?
-            .log(true);
-    }
-    fed.map_err(|e| e.to_string())?;
     if let Some(f) = failure {
-        return Err(f);
+        return Err(ReplayError::Failed(f));
+    }
+    fed.map_err(|e| ReplayError::BadInput(e.to_string()))?;
+    if keepsight_ipc::signals::stop_requested() {
+        return Err(failed("interrupted"));
     }
     Ok(out)
 }

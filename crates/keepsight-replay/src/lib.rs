@@ -8,6 +8,7 @@
 
 pub mod compare;
 pub mod driver;
+pub mod frames;
 mod load;
 pub mod report;
 
@@ -44,20 +45,48 @@ pub enum ReplayError {
 /// Replays and writes the output directory.
 pub fn run(request: &ReplayRequest) -> Result<ReplaySummary, ReplayError> {
     let recorded = load::load(&request.recording).map_err(ReplayError::BadInput)?;
+    let (config, overrides) = recorded_config(request, &recorded)?;
     let out = &request.out_dir;
     std::fs::create_dir_all(out)
         .map_err(|e| ReplayError::Failed(format!("{}: cannot create: {e}", out.display())))?;
+    // The services read the recorded config from a file: replay's copy of it.
     let config_path = out.join("replay-config.toml");
     keepsight_report::output::write_bytes_atomic(&config_path, recorded.config_toml.as_bytes())
         .map_err(|e| ReplayError::Failed(e.to_string()))?;
-    let realtime = recorded.timing == "realtime";
+    let record = request.record.as_ref().map(|path| driver::RecordReplay {
+        path: path.clone(),
+        config: config.clone(),
+    });
+    let replayed = driver::replay(
+        &recorded.file,
+        (&config_path, &overrides),
+        &driver::log_dir(out),
+        record.as_ref(),
+        |seq| recorded.poses.contains_key(&seq),
+    )?;
+    let (summary, diffs) = summarize(request, &recorded, &replayed);
+    report::write(out, &summary, &diffs).map_err(ReplayError::Failed)?;
+    Ok(summary)
+}
+
+/// The recorded config with `--set` on top (and lockstep for a realtime recording). A bad
+/// key is blamed on the recording (and the metadata record it came from), or on `--set`.
+fn recorded_config(
+    request: &ReplayRequest,
+    recorded: &load::Recorded,
+) -> Result<(keepsight_config::Config, Vec<String>), ReplayError> {
     let mut overrides = Vec::new();
-    if realtime {
+    if recorded.timing == "realtime" {
         overrides.push("scenario.timing=\"lockstep\"".to_owned());
         overrides.push("camera.backend=\"synthetic\"".to_owned());
     }
     overrides.extend(request.overrides.iter().cloned());
-    let config = keepsight_config::load(&config_path, &overrides)
+    let origin = format!(
+        "{} (metadata `{}`)",
+        request.recording.display(),
+        keepsight_mcap::encoder::META_CONFIG
+    );
+    let config = keepsight_config::parse(&origin, &recorded.config_toml, &overrides)
         .map_err(|e| ReplayError::BadInput(e.to_string()))?;
     if config.controller.estimator != keepsight_config::EstimatorKind::Vision {
         return Err(ReplayError::BadInput(format!(
@@ -65,6 +94,12 @@ pub fn run(request: &ReplayRequest) -> Result<ReplaySummary, ReplayError> {
             request.recording.display()
         )));
     }
+    Ok((config, overrides))
+}
+
+/// Why this replay may differ from the run, and whether it can be bit-exact at all.
+fn notes(request: &ReplayRequest, recorded: &load::Recorded) -> (Vec<String>, bool) {
+    let realtime = recorded.timing == "realtime";
     let mut notes = Vec::new();
     if realtime {
         notes.push("recorded in realtime, replayed in lockstep: the run's estimator skipped frames it was too slow for, its filter got commands at wall-clock times the replay does not reproduce, and the controller's hold on stale poses follows the wall clock, so differences are expected".to_owned());
@@ -83,19 +118,16 @@ pub fn run(request: &ReplayRequest) -> Result<ReplaySummary, ReplayError> {
     }
     let bit_exact_possible =
         !realtime && recorded.frames == "lossless" && recorded.frame_every_n <= 1;
+    (notes, bit_exact_possible)
+}
+
+/// Each replayed frame compared with the recording, and the summary of it all.
+fn summarize(
+    request: &ReplayRequest,
+    recorded: &load::Recorded,
+    replayed: &[driver::Replayed],
+) -> (ReplaySummary, Vec<FrameDiff>) {
     let poses = &recorded.poses;
-    let record = request.record.as_ref().map(|path| driver::RecordReplay {
-        path: path.clone(),
-        config: config.clone(),
-    });
-    let replayed = driver::replay(
-        &recorded.file,
-        (&config_path, &overrides),
-        &driver::log_dir(out),
-        record.as_ref(),
-        |seq| poses.contains_key(&seq),
-    )
-    .map_err(ReplayError::Failed)?;
     let t0 = replayed.first().map_or(0, |r| r.header.capture_time_ns);
     let diffs: Vec<FrameDiff> = replayed
         .iter()
@@ -117,6 +149,7 @@ pub fn run(request: &ReplayRequest) -> Result<ReplaySummary, ReplayError> {
     );
     let new_modes = mode_sequence(replayed.iter().filter_map(|r| r.command.map(|c| c.mode)));
     let max = |f: fn(&FrameDiff) -> f64| diffs.iter().map(f).fold(0.0, f64::max);
+    let (notes, bit_exact_possible) = notes(request, recorded);
     let summary = ReplaySummary {
         frames: diffs.len(),
         pose_mismatches: diffs.iter().filter(|d| d.pose_mismatch).count(),
@@ -136,6 +169,5 @@ pub fn run(request: &ReplayRequest) -> Result<ReplaySummary, ReplayError> {
         recorded_timing: recorded.timing.clone(),
         notes,
     };
-    report::write(out, &summary, &diffs).map_err(ReplayError::Failed)?;
-    Ok(summary)
+    (summary, diffs)
 }
