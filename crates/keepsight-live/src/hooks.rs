@@ -12,7 +12,7 @@ use std::path::Path;
 /// A run's side of live introspection, held by its supervisor for the run's life.
 pub struct RunHooks {
     info: Option<RunInfoWriter>,
-    _live: Option<LiveServer>,
+    live: Option<LiveServer>,
     memory: MemoryMeter,
 }
 
@@ -38,7 +38,7 @@ impl RunHooks {
             .ok();
         Ok(RunHooks {
             info: writer,
-            _live: server,
+            live: server,
             memory: MemoryMeter::default(),
         })
     }
@@ -60,6 +60,12 @@ impl RunHooks {
             .filter_map(|s| Some((s.name.as_str(), s.pid?)));
         let me = std::iter::once(("supervisor", std::process::id()));
         self.memory.sample(procs.chain(me), force);
+    }
+
+    /// Stops the `--live` server (its clients hear that the run ended) and returns what it
+    /// counted (`summary.json`'s `live`); `None` without `--live`.
+    pub fn stop_live(&mut self) -> Option<crate::foxglove_live::LiveReport> {
+        self.live.take().map(LiveServer::stop)
     }
 
     /// Resident memory per process over the run (`summary.json`'s `memory`).

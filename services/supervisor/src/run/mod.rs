@@ -361,6 +361,7 @@ fn supervise(
     service_manager.stopping();
     hooks.sample_memory(&processes.service_infos(), true);
     processes.stop_all();
+    let live = hooks.stop_live();
     // Pick up what arrived while stopping.
     for tap in taps.active() {
         taps.drain(tap, &mut recorder, missed_frames.as_mut(), |_, _| {});
@@ -397,6 +398,7 @@ fn supervise(
     summary.tuning = tuning;
     summary.page_faults = keepsight_runtime::os_tuning::read_faults(ns);
     summary.memory = hooks.memory();
+    summary.live = live;
     summary.frames_missed = missed_frames.as_ref().map(frames::FrameSchedule::missed);
     if let Some(m) = summary.frames_missed.filter(|m| m.total > 0) {
         tracing::warn!(

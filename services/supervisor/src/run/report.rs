@@ -88,6 +88,10 @@ pub struct Summary {
     /// Resident memory per process (`RssAnon + RssFile`: besides shared memory), MiB.
     #[serde(skip_serializing_if = "BTreeMap::is_empty")]
     pub memory: BTreeMap<String, keepsight_live::procstat::ServiceMemory>,
+    /// `--live` runs: the live server's clients, refusals, disconnections and dropped
+    /// messages (absent otherwise).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub live: Option<keepsight_live::foxglove_live::LiveReport>,
     /// Runs with a motor driver: its link outages and odometry drift (absent otherwise).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub drive: Option<crate::run::drive_report::DriveReport>,
@@ -153,6 +157,7 @@ impl Summary {
             foreign_samples_rejected: recorder.foreign_samples_rejected.clone(),
             page_faults: BTreeMap::new(),
             memory: BTreeMap::new(),
+            live: None,
             topic_deadline_misses: recorder.deadline_misses.clone(),
             drive: recorder.drive_report(),
         }
