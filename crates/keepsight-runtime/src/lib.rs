@@ -17,6 +17,7 @@
 
 mod error_chain;
 mod locate;
+pub mod network_rejections;
 pub mod os_tuning;
 pub mod process;
 pub mod process_state;

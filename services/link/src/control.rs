@@ -4,11 +4,14 @@
 //!
 //! - `keepsight/run/<run id>/info` answers the run's `run-info.json`;
 //! - `keepsight/run/<run id>/stop` stops the run as Ctrl-C does. It is declared only when the
-//!   link has a credential (`link.credential_file`): every Zenoh session to this host then
-//!   authenticated with it, so whoever asks holds the credential. Without one nobody
-//!   answers, and a remote stop is refused.
+//!   link has a credential: every Zenoh session to this host then authenticated, and Zenoh's
+//!   access control keeps the roles that may not stop from asking (`session_config.rs`).
+//!   Without a credential nobody answers, and a remote stop is refused. Only a request that
+//!   names this key exactly stops: a wildcard or listing query (`keepsight/**`, what Zenoh
+//!   browsers issue) reaches the queryable too, and is answered nothing.
 
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 use zenoh::Wait;
 
@@ -66,7 +69,15 @@ pub fn serve(
                     .declare_queryable(&key)
                     .callback({
                         let key = key.clone();
+                        let warned = AtomicBool::new(false);
                         move |query| {
+                            let asked = query.key_expr().as_str();
+                            if !is_request_by_name(asked, &key) {
+                                if !warned.swap(true, Ordering::Relaxed) {
+                                    tracing::warn!(query = asked, "ignored a query that is not a stop request by name (a stop is one request for {key}); said once");
+                                }
+                                return;
+                            }
                             tracing::warn!(
                                 "a remote stop request arrived over the authenticated link"
                             );
@@ -85,6 +96,12 @@ pub fn serve(
         _info: info,
         _stop: stop,
     })
+}
+
+/// Whether a query for `asked` is the stop request for `key` itself: the same key, no
+/// wildcard (a wildcard query intersects the key without naming it).
+pub fn is_request_by_name(asked: &str, key: &str) -> bool {
+    asked == key && !asked.contains('*') && !asked.contains('$')
 }
 
 /// Every run that answers on `session` within `timeout`: (run id, run-info bytes).
@@ -141,5 +158,15 @@ mod tests {
         assert_eq!(run_id_of_key(&stop_key("r")), Some("r"));
         assert_eq!(run_id_of_key("keepsight/run//info"), None);
         assert_eq!(run_id_of_key("other/run/x/info"), None);
+        let key = stop_key("run-1-abc");
+        assert!(is_request_by_name(&key, &key));
+        for wildcard in [
+            "keepsight/**",
+            "**",
+            "keepsight/run/*/stop",
+            "keepsight/run/**",
+        ] {
+            assert!(!is_request_by_name(wildcard, &key), "{wildcard}");
+        }
     }
 }

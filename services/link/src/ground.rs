@@ -4,11 +4,12 @@
 //! `top`) work on it as on a local run, read-only. With `--stop` it asks the run to stop
 //! instead (answered only by a run whose link has a credential).
 
+use crate::carrier::LinkPolicy;
 use crate::control;
 use crate::member::open_session;
 use crate::pump::Pump;
 use crate::session_config::{Credential, SessionPlan};
-use keepsight_config::{LINKABLE_TOPICS, LinkMode};
+use keepsight_config::{LINKABLE_TOPICS, LinkDirection, LinkMode};
 use keepsight_ipc::{Credentials, Participant, RunNamespace};
 use keepsight_live::{RemoteRun, RunInfo, RunInfoWriter};
 use keepsight_runtime::Failure;
@@ -108,6 +109,8 @@ pub fn run(args: &GroundArgs) -> Result<(), Failure> {
         listen: Vec::new(),
         connect: args.connect.clone(),
         credential,
+        dictionary: None,
+        access: None,
     };
     let session = open_session(&plan)?;
     let patience = Duration::from_secs(args.timeout_s);
@@ -140,8 +143,15 @@ fn mirror(
     let mut writer = RunInfoWriter::start(ns.root(), mirrored(info, &local_id, endpoint))
         .map_err(|e| Failure::failed(format!("writing the mirrored run-info: {e}")))?;
     let me = Participant::join_with(ns, "link", Credentials::default())?;
-    let topics: Vec<String> = LINKABLE_TOPICS.iter().map(|t| (*t).to_owned()).collect();
-    let mut pump = Pump::new(&me, ns, session, &topics).map_err(Failure::failed)?;
+    // A ground station takes every linked topic in and sends nothing out.
+    let policy = LinkPolicy {
+        directions: LINKABLE_TOPICS
+            .iter()
+            .map(|t| ((*t).to_owned(), LinkDirection::Import))
+            .collect(),
+        token: None,
+    };
+    let mut pump = Pump::new(&me, ns, session, policy).map_err(Failure::failed)?;
     // The parent (`keepsight echo --connect ...`) waits for this line.
     println!("ready {local_id}");
     let _ = std::io::stdout().flush();

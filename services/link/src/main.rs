@@ -8,6 +8,7 @@
 
 mod carrier;
 mod control;
+mod gate;
 mod ground;
 mod member;
 mod peers;

@@ -8,6 +8,9 @@ use iceoryx2_link_carrier::PeerId;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
+/// Peers whose offers a table holds at once (bounded memory whatever a network sends).
+pub const MAX_PEERS: usize = 16;
+
 /// One peer's whole offer set, as it is sent on the wire (JSON).
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct OfferMessage {
@@ -25,10 +28,14 @@ pub struct PeerTable {
 }
 
 impl PeerTable {
-    /// Takes in a peer's offer set; returns whether anything changed.
+    /// Takes in a peer's offer set; returns whether anything changed. A new peer beyond
+    /// [`MAX_PEERS`] is ignored.
     pub fn update(&mut self, message: OfferMessage) -> bool {
         let peer = PeerId::new(message.peer);
         if self.offers.get(&peer) == Some(&message.offers) {
+            return false;
+        }
+        if !self.offers.contains_key(&peer) && self.offers.len() >= MAX_PEERS {
             return false;
         }
         self.offers.insert(peer, message.offers);
@@ -88,5 +95,11 @@ mod tests {
         assert!(t.remove(&PeerId::new([1; PeerId::LENGTH])));
         assert!(!t.generation().unchanged_since(g1));
         assert!(!t.remove(&PeerId::new([1; PeerId::LENGTH])), "already gone");
+        for p in 0..=MAX_PEERS as u8 + 4 {
+            t.update(message(p, 0));
+        }
+        let mut n = 0;
+        t.offers.keys().for_each(|_| n += 1);
+        assert_eq!(n, MAX_PEERS, "bounded");
     }
 }

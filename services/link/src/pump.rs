@@ -2,7 +2,8 @@
 //! local publishers of the linked topics (outbound) and by the carrier (inbound), with a
 //! discovery pass every [`DISCOVERY_EVERY`].
 
-use crate::carrier::{Wake, ZenohCarrier};
+use crate::carrier::{LinkPolicy, Wake, ZenohCarrier};
+use crate::gate::Gate;
 use crate::traffic::Traffic;
 use iceoryx2::prelude::*;
 use iceoryx2_link::Link;
@@ -31,6 +32,7 @@ pub struct Pump {
     topics: Vec<TopicListener>,
     wake: TopicListener,
     traffic: Traffic,
+    gate: Arc<Gate>,
 }
 
 /// Why the link could not be set up.
@@ -48,13 +50,15 @@ pub enum PumpError {
 }
 
 impl Pump {
-    /// Links `topics` of `ns` over `session`; `me` is the link service's participant.
+    /// Links the topics of `policy` in `ns` over `session`, each the way `policy` says; `me`
+    /// is the link service's participant.
     pub fn new(
         me: &Participant,
         ns: &RunNamespace,
         session: &zenoh::Session,
-        topics: &[String],
+        policy: LinkPolicy,
     ) -> Result<Pump, PumpError> {
+        let topics: Vec<String> = policy.directions.keys().cloned().collect();
         let qos = SMALL_MESSAGE_QOS;
         // Mirrors of the other side's topics are created with these defaults, so keepsight's
         // own ports open them as if they had created them.
@@ -66,8 +70,9 @@ impl Pump {
             .map_err(|e| PumpError::Node(e.to_string()))?;
         let wake = spawn_waker(ns.clone())?;
         let traffic = Traffic::default();
-        let carrier = ZenohCarrier::open(session.clone(), wake, traffic.clone())?;
-        let allowed: Vec<String> = topics.to_vec();
+        let carrier = ZenohCarrier::open(session.clone(), wake, traffic.clone(), policy)?;
+        let gate = carrier.gate();
+        let allowed = topics.clone();
         let link = Link::new(node, Tunnel::new(carrier, &config))
             .with_filter(move |name: &ServiceName| allowed.iter().any(|t| t == name.as_str()));
         let listeners = topics
@@ -79,7 +84,13 @@ impl Pump {
             topics: listeners,
             wake: me.topic_listener(WAKE_SERVICE, &qos)?,
             traffic,
+            gate,
         })
+    }
+
+    /// The carrier's gate: what it rejected from the network so far.
+    pub fn gate(&self) -> Arc<Gate> {
+        self.gate.clone()
     }
 
     /// What crossed the link so far, per topic.
@@ -98,6 +109,7 @@ impl Pump {
             topics,
             wake,
             traffic,
+            ..
         } = self;
         let mut inputs: Vec<WaitInput<'_, usize>> = topics
             .iter()

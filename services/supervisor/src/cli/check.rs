@@ -23,6 +23,7 @@ pub struct CheckArgs {
 pub fn run(args: &CheckArgs) -> Result<ExitCode, CliError> {
     let config = keepsight_config::load(&args.config, &args.set)?;
     super::check_goal_features(&args.config, &config, true)?;
+    super::check_link_files(&args.config, &config)?;
     outln!("# {}: valid", args.config.display());
     out!("{}", config.to_toml());
     outln!();

@@ -69,6 +69,14 @@ fn check_goal_features(
         .map_err(|e| CliError::BadInput(format!("{}: {e}", config_path.display())))
 }
 
+/// Reads the files `[link]` names (credentials, token) with the checks the link and the
+/// supervisor apply at start, so `check` refuses what `run` would (one line, exit 2).
+fn check_link_files(config_path: &std::path::Path, config: &Config) -> Result<(), CliError> {
+    config.link.check_files().map_err(|(key, reason)| {
+        keepsight_config::ConfigError::new(config_path.display().to_string(), key, reason).into()
+    })
+}
+
 /// Runs the chosen subcommand.
 pub fn dispatch(cli: Cli) -> Result<ExitCode, CliError> {
     match cli.command {

@@ -40,6 +40,7 @@ pub struct RunArgs {
 pub fn run(args: &RunArgs) -> Result<ExitCode, CliError> {
     let config = keepsight_config::load(&args.config, &args.set)?;
     super::check_goal_features(&args.config, &config, false)?;
+    super::check_link_files(&args.config, &config)?;
     let faults = args
         .fault
         .iter()
@@ -95,7 +96,7 @@ pub fn run(args: &RunArgs) -> Result<ExitCode, CliError> {
     };
     let m = &summary.metrics;
     outln!(
-        "{}: {} after {:.2} s scenario time ({:.2} s wall, {} frames); final position error {:.4} m, heading error {:.3} deg, max |phi| {:.2} deg, {} FOV-violation frames; {} {}",
+        "{}: {} after {:.2} s scenario time ({:.2} s wall, {} frames); final position error {:.4} m, heading error {:.3} deg, max |phi| {:.2} deg, {} FOV-violation frames{}; {} {}",
         config.scenario.name,
         if m.converged {
             "converged"
@@ -109,6 +110,7 @@ pub fn run(args: &RunArgs) -> Result<ExitCode, CliError> {
         m.final_heading_error_deg,
         m.max_abs_phi_deg,
         m.fov_violation_frames,
+        network_note(&summary.network_samples_rejected),
         if failed.is_empty() {
             "wrote"
         } else {
@@ -134,4 +136,17 @@ pub fn run(args: &RunArgs) -> Result<ExitCode, CliError> {
     } else {
         ExitCode::from(1)
     })
+}
+
+/// The one-line summary's mention of samples the link rejected from the network (empty
+/// when none were).
+fn network_note(rejected: &keepsight_runtime::network_rejections::NetworkRejections) -> String {
+    use keepsight_runtime::network_rejections::{summary_line, total};
+    match total(rejected) {
+        0 => String::new(),
+        n => format!(
+            "; {n} samples rejected from the network ({})",
+            summary_line(rejected)
+        ),
+    }
 }

@@ -238,6 +238,9 @@ fn supervise(
     wall_start: Instant,
 ) -> Result<Summary, RunError> {
     let credentials = run_credentials(config, &request.config_path)?;
+    for warning in config.link.warnings() {
+        tracing::warn!("{warning}");
+    }
     let me = Participant::join_with(ns, "supervisor", credentials)
         .map_err(RunError::ipc("joining the run namespace"))?;
     let recording = recording::start(request, config, ns, credentials)?;
@@ -368,6 +371,13 @@ fn supervise(
     }
     taps.note_rejected(&mut recorder);
     recording::finish(recording, stop, config);
+    let network_rejected = keepsight_runtime::network_rejections::read_rejections(ns);
+    if !network_rejected.is_empty() {
+        tracing::warn!(
+            "samples from the network were rejected by the link: {}",
+            keepsight_runtime::network_rejections::summary_line(&network_rejected)
+        );
+    }
     if !recorder.foreign_samples_rejected.is_empty() {
         tracing::warn!(rejected = ?recorder.foreign_samples_rejected, "samples from processes outside the run were dropped");
     }
@@ -396,6 +406,7 @@ fn supervise(
         &recorder,
     );
     summary.tuning = tuning;
+    summary.network_samples_rejected = network_rejected;
     summary.page_faults = keepsight_runtime::os_tuning::read_faults(ns);
     summary.memory = hooks.memory();
     summary.live = live;

@@ -81,6 +81,13 @@ pub struct Summary {
     /// Samples dropped per topic because they did not carry the run's token (a process
     /// outside the run published into it); empty when there were none.
     pub foreign_samples_rejected: BTreeMap<String, u64>,
+    /// Samples the link rejected from the network, per topic and per peer (the sender id
+    /// the frame names): a topic this host does not take in, a malformed frame, another
+    /// token. Empty when there were none (docs/security.md, "Network").
+    pub network_samples_rejected: keepsight_runtime::network_rejections::NetworkRejections,
+    /// What the run warns about, as it warned on stderr at start (e.g. a link reachable from
+    /// the network without a credential, `link.allow_unauthenticated`); empty when nothing.
+    pub warnings: Vec<String>,
     /// Page faults each service took from ready to exit (getrusage), and whether its memory
     /// was locked (`supervisor.lock_memory`); five-process runs only.
     #[serde(skip_serializing_if = "BTreeMap::is_empty")]
@@ -155,6 +162,8 @@ impl Summary {
             frames_missed: None,
             gaps: recorder.gaps,
             foreign_samples_rejected: recorder.foreign_samples_rejected.clone(),
+            network_samples_rejected: BTreeMap::new(),
+            warnings: config.link.warnings(),
             page_faults: BTreeMap::new(),
             memory: BTreeMap::new(),
             live: None,
