@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum MotorProtocol {
-    /// ROSArduinoBridge ASCII firmware (`m L R`, `e`, `r`, `o L R`).
+    /// ROSArduinoBridge ASCII firmware (the driver sends `b`, `e` and `m L R`).
     Arduino,
     /// BasicMicro RoboClaw packet serial.
     Roboclaw,
@@ -36,6 +36,9 @@ pub enum WheelSide {
     Right,
 }
 
+/// ROSArduinoBridge's PID frame, `PID_INTERVAL = 1000 / 30` ms (integer division), seconds.
+const ARDUINO_PID_INTERVAL_S: f64 = (1000 / 30) as f64 / 1000.0;
+
 /// Baud rates the driver accepts (the standard rates both firmwares can be set to).
 pub const BAUD_RATES: [u32; 7] = [9_600, 19_200, 38_400, 57_600, 115_200, 230_400, 460_800];
 
@@ -58,6 +61,9 @@ pub struct MotorConfig {
     pub reply_timeout_ms: f64,
     /// Failed exchanges in a row after which the link is reported down.
     pub failures_to_down: u32,
+    /// How long the driver keeps greeting a controller that does not answer at start-up, ms
+    /// (an Arduino resets when its port opens and its bootloader drops input for 1-2 s).
+    pub boot_wait_ms: f64,
     /// Wheel radius, metres.
     pub wheel_radius_m: f64,
     /// Distance between the wheels' contact points, metres.
@@ -87,6 +93,7 @@ impl Default for MotorConfig {
             rate_hz: 50.0,
             reply_timeout_ms: 10.0,
             failures_to_down: 3,
+            boot_wait_ms: 2_000.0,
             wheel_radius_m: 0.05,
             wheel_base_m: 0.3,
             encoder_counts_per_rev: 4096.0,
@@ -119,6 +126,12 @@ pub struct MotorEmulatorConfig {
     pub corrupt_fraction: f64,
     /// Extra delay before each reply, ms.
     pub reply_delay_ms: f64,
+    /// Time from power-up (and, for the Arduino, from each opening of the port, which
+    /// resets the board) to the firmware reading input, ms; input is dropped meanwhile.
+    pub boot_delay_ms: f64,
+    /// The Arduino firmware was built with `#define USE_BASE` (`false`: it answers `e`, `m`,
+    /// `r` and `u` with `Invalid Command`).
+    pub use_base: bool,
     /// A wheel that does not turn (`none`, `left`, `right`).
     pub stall_wheel: WheelSide,
 }
@@ -133,6 +146,8 @@ impl Default for MotorEmulatorConfig {
             slip_right_fraction: 0.0,
             corrupt_fraction: 0.0,
             reply_delay_ms: 0.0,
+            boot_delay_ms: 0.0,
+            use_base: true,
             stall_wheel: WheelSide::None,
         }
     }
@@ -172,6 +187,7 @@ impl MotorConfig {
             1,
             100,
         );
+        v.non_negative_at_most("motor.boot_wait_ms", self.boot_wait_ms, 60_000.0, "ms");
         v.in_range("motor.wheel_radius_m", self.wheel_radius_m, 0.005, 2.0);
         v.in_range("motor.wheel_base_m", self.wheel_base_m, 0.02, 10.0);
         v.in_range(
@@ -221,20 +237,32 @@ impl MotorConfig {
                 self.rate_hz
             )
         });
-        // Arduino targets are whole counts per 30 Hz PID frame: the top speed must be
-        // resolvable, else every command rounds to a crawl or to zero.
+        self.validate_arduino_frame(v);
+        self.emulator.validate(v);
+    }
+
+    /// Arduino targets are whole ticks per 33 ms PID frame: the top speed must be
+    /// resolvable (else every command rounds to a crawl or to zero) and fit the firmware's
+    /// 16-bit `atoi`.
+    fn validate_arduino_frame(&self, v: &mut Validator) {
+        if self.protocol != MotorProtocol::Arduino {
+            return;
+        }
         let counts_per_frame = self.wheel_speed_max_radps * self.encoder_counts_per_rev
             / core::f64::consts::TAU
-            / 30.0;
-        v.check(
-            self.protocol != MotorProtocol::Arduino || counts_per_frame >= 10.0,
-            "motor.encoder_counts_per_rev",
-            || format!(
-                "gives only {counts_per_frame:.1} counts per 30 Hz PID frame at motor.wheel_speed_max_radps; the \
-                 Arduino firmware's targets are whole counts per frame: need >= 10"
-            ),
-        );
-        self.emulator.validate(v);
+            * ARDUINO_PID_INTERVAL_S;
+        v.check(counts_per_frame >= 10.0, "motor.encoder_counts_per_rev", || {
+            format!(
+                "gives only {counts_per_frame:.1} ticks per 33 ms PID frame at motor.wheel_speed_max_radps; the \
+                 Arduino firmware's targets are whole ticks per frame: need >= 10"
+            )
+        });
+        v.check(counts_per_frame <= 32_767.0, "motor.encoder_counts_per_rev", || {
+            format!(
+                "gives {counts_per_frame:.0} ticks per 33 ms PID frame at motor.wheel_speed_max_radps; the \
+                 Arduino firmware reads targets with a 16-bit atoi: at most 32767"
+            )
+        });
     }
 
     /// Driver cycle, nanoseconds.
@@ -283,6 +311,12 @@ impl MotorEmulatorConfig {
             "motor.emulator.reply_delay_ms",
             self.reply_delay_ms,
             1_000.0,
+            "ms",
+        );
+        v.non_negative_at_most(
+            "motor.emulator.boot_delay_ms",
+            self.boot_delay_ms,
+            60_000.0,
             "ms",
         );
     }
@@ -346,6 +380,16 @@ mod tests {
                 "motor.roboclaw_serial_timeout_ms",
             ),
             ("motor.reply_timeout_ms=25", "motor.reply_timeout_ms"),
+            ("motor.boot_wait_ms=-1", "motor.boot_wait_ms"),
+            ("motor.boot_wait_ms=100000", "motor.boot_wait_ms"),
+            (
+                "motor.emulator.boot_delay_ms=-5",
+                "motor.emulator.boot_delay_ms",
+            ),
+            (
+                "motor.encoder_counts_per_rev=10000000",
+                "motor.encoder_counts_per_rev",
+            ),
             (
                 "motor.emulator.corrupt_fraction=0.9",
                 "motor.emulator.corrupt_fraction",

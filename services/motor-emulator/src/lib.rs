@@ -7,7 +7,9 @@ pub mod firmware;
 pub mod link;
 pub mod wheels;
 
-use firmware::{ArduinoFirmware, Firmware, RoboclawFirmware, StopCause};
+use firmware::{
+    ArduinoFirmware, ArduinoSettings, Firmware, RoboclawFirmware, RoboclawSettings, StopCause,
+};
 use keepsight_config::{MotorConfig, MotorProtocol, WheelSide};
 use keepsight_drive::DiffDrive;
 use keepsight_msgs::Pose2;
@@ -24,6 +26,32 @@ pub fn geometry(m: &MotorConfig) -> DiffDrive {
     }
 }
 
+/// The baud rate the emulated firmware runs at (`motor.emulator.baud`, 0 = `motor.baud`).
+pub fn firmware_baud(m: &MotorConfig) -> u32 {
+    if m.emulator.baud == 0 {
+        m.baud
+    } else {
+        m.emulator.baud
+    }
+}
+
+/// The firmware of `[motor]`, powered up at time 0.
+fn firmware(m: &MotorConfig) -> Firmware {
+    let boot_delay_ns = (m.emulator.boot_delay_ms * 1e6).round() as u64;
+    match m.protocol {
+        MotorProtocol::Arduino => Firmware::Arduino(ArduinoFirmware::new(ArduinoSettings {
+            baud: firmware_baud(m),
+            boot_delay_ns,
+            use_base: m.emulator.use_base,
+        })),
+        MotorProtocol::Roboclaw => Firmware::Roboclaw(RoboclawFirmware::new(RoboclawSettings {
+            address: m.roboclaw_address,
+            qpps: m.wheel_speed_max_radps * geometry(m).counts_per_rad(),
+            boot_delay_ns,
+        })),
+    }
+}
+
 /// The emulated controller, motors and body, driven by bytes and time.
 pub struct Emulator {
     firmware: Firmware,
@@ -34,6 +62,7 @@ pub struct Emulator {
     replies: VecDeque<(u64, Vec<u8>)>,
     last_step_ns: u64,
     setpoints_zero: bool,
+    stop_event: Option<StopEvent>,
 }
 
 /// A change of the wheel set-points to zero, with its time and cause.
@@ -57,12 +86,7 @@ impl Emulator {
             ],
         };
         Emulator {
-            firmware: match m.protocol {
-                MotorProtocol::Arduino => Firmware::Arduino(ArduinoFirmware::default()),
-                MotorProtocol::Roboclaw => {
-                    Firmware::Roboclaw(RoboclawFirmware::new(m.roboclaw_address))
-                }
-            },
+            firmware: firmware(m),
             wheels: Wheels::new(geometry(m), e.motor_time_constant_ms * 1e-3, faults, start),
             rng: StdRng::seed_from_u64(seed),
             corrupt_fraction: e.corrupt_fraction,
@@ -70,6 +94,7 @@ impl Emulator {
             replies: VecDeque::new(),
             last_step_ns: 0,
             setpoints_zero: true,
+            stop_event: None,
         }
     }
 
@@ -88,7 +113,7 @@ impl Emulator {
     /// Bytes from the host at `now_ns` (`garbled`: the line runs at another baud rate, so the
     /// firmware reads noise).
     pub fn on_input(&mut self, bytes: &[u8], now_ns: u64, garbled: bool) {
-        self.advance(now_ns);
+        self.step(now_ns);
         let mut bytes = bytes.to_vec();
         if garbled {
             self.rng.fill(&mut bytes[..]);
@@ -97,13 +122,24 @@ impl Emulator {
         let mut out = Vec::new();
         self.firmware
             .on_bytes(&bytes, now_ns, &mut self.wheels, &mut out);
-        if !out.is_empty() {
-            if garbled {
-                self.rng.fill(&mut out[..]);
-            }
-            self.corrupt(&mut out);
-            self.replies.push_back((now_ns + self.reply_delay_ns, out));
+        self.queue(out, now_ns, garbled);
+    }
+
+    /// The host opened the port at `now_ns` (an Arduino resets).
+    pub fn host_opened(&mut self, now_ns: u64) {
+        self.step(now_ns);
+        self.firmware.host_opened(now_ns, &mut self.wheels);
+    }
+
+    fn queue(&mut self, mut out: Vec<u8>, now_ns: u64, garbled: bool) {
+        if out.is_empty() {
+            return;
         }
+        if garbled {
+            self.rng.fill(&mut out[..]);
+        }
+        self.corrupt(&mut out);
+        self.replies.push_back((now_ns + self.reply_delay_ns, out));
     }
 
     /// Replies due at `now_ns`, in order.
@@ -122,19 +158,34 @@ impl Emulator {
         self.replies.clear();
     }
 
-    /// Moves the motors and body to `now_ns`; reports the set-points turning zero.
+    /// Runs the firmware's loop and moves the motors and body to `now_ns`; reports the
+    /// set-points turning zero (since the last call).
     pub fn advance(&mut self, now_ns: u64) -> Option<StopEvent> {
+        self.step(now_ns);
+        self.stop_event.take()
+    }
+
+    fn step(&mut self, now_ns: u64) {
+        let mut out = Vec::new();
+        self.firmware.poll(now_ns, &mut self.wheels, &mut out);
+        self.queue(out, now_ns, false);
         let (setpoints, timeout) = self.firmware.setpoints_cps(now_ns);
         let dt_s = now_ns.saturating_sub(self.last_step_ns) as f64 * 1e-9;
         self.wheels.step(setpoints, dt_s);
         self.last_step_ns = self.last_step_ns.max(now_ns);
         let zero = setpoints == [0.0, 0.0];
-        let event = (zero && !self.setpoints_zero).then_some(StopEvent {
-            time_ns: now_ns,
-            cause: timeout.unwrap_or(StopCause::Command),
-        });
+        if zero && !self.setpoints_zero {
+            self.stop_event = Some(StopEvent {
+                time_ns: now_ns,
+                cause: timeout.unwrap_or(StopCause::Command),
+            });
+        }
         self.setpoints_zero = zero;
-        event
+    }
+
+    /// Host input the firmware rejected so far ([`Firmware::rejected`]).
+    pub fn rejected(&self) -> u64 {
+        self.firmware.rejected()
     }
 
     /// The motors and body.

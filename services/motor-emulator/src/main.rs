@@ -3,7 +3,7 @@
 //! true pose on `sim/truth` and takes link faults from `motor/fault`.
 
 use keepsight_ipc::{heartbeat, monotonic_ns, signals};
-use keepsight_motor_emulator::{Emulator, link};
+use keepsight_motor_emulator::{Emulator, firmware_baud, link};
 use keepsight_msgs::{DriveLink, PlantState, PoseSource, topics};
 use keepsight_runtime::{Failure, ServiceContext};
 use std::path::Path;
@@ -30,7 +30,7 @@ fn run(ctx: &ServiceContext) -> Result<(), Failure> {
             "motor.port: must name the path to link the emulator's port at",
         ));
     }
-    link::check_path(port)
+    link::clear_stale(port)
         .map_err(|link::PathInUse(msg)| Failure::bad_input(format!("motor.port: {msg}")))?;
     let truth = ctx.participant.publisher(topics::SIM_TRUTH)?;
     let faults = ctx.participant.subscriber(topics::MOTOR_FAULT)?;
@@ -38,11 +38,7 @@ fn run(ctx: &ServiceContext) -> Result<(), Failure> {
         link::PtyLink::open(port)
             .map_err(|e| Failure::failed(format!("{}: {e}", port.display())))?,
     );
-    let firmware_baud = if m.emulator.baud == 0 {
-        m.baud
-    } else {
-        m.emulator.baud
-    };
+    let firmware_baud = firmware_baud(m);
     tracing::info!(
         protocol = m.protocol.name(),
         port = %port.display(),
@@ -91,6 +87,10 @@ fn run(ctx: &ServiceContext) -> Result<(), Failure> {
                 .read(&mut buf)
                 .map_err(|e| Failure::failed(format!("{}: {e}", port.display())))?;
             let now = monotonic_ns() - t0;
+            if p.take_host_opened() {
+                tracing::debug!(t_ns = now + t0, "host opened the port");
+                emu.host_opened(now);
+            }
             if n > 0 {
                 let garbled = p.host_baud().is_some_and(|b| b != firmware_baud);
                 emu.on_input(&buf[..n], now, garbled);
@@ -130,5 +130,9 @@ fn run(ctx: &ServiceContext) -> Result<(), Failure> {
             seq += 1;
         }
     }
+    tracing::info!(
+        rejected = emu.rejected(),
+        "emulator stopped (rejected: host bytes that formed no valid packet, or commands answered Invalid Command)"
+    );
     Ok(())
 }
