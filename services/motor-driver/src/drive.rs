@@ -25,6 +25,9 @@ pub struct PortSettings {
     pub reply_timeout: Duration,
     /// Failed exchanges in a row that take the link down.
     pub failures_to_down: u32,
+    /// How long a reopened port is greeted before it is closed and opened again
+    /// (`motor.boot_wait_ms`: an Arduino resets at every open).
+    pub boot_wait: Duration,
 }
 
 /// A serial motor controller as a [`Drive`].
@@ -41,6 +44,8 @@ pub struct MotorDrive {
     failures: u32,
     outages: u32,
     next_reopen_ns: u64,
+    /// A reopened port whose controller has not answered yet, and when it was opened, ns.
+    reopened: Option<(TTYPort, u64)>,
     reading: DriveReading,
 }
 
@@ -67,6 +72,7 @@ impl MotorDrive {
             failures: 0,
             outages: 0,
             next_reopen_ns: 0,
+            reopened: None,
             reading: DriveReading {
                 pose: start,
                 pose_source: PoseSource::Odometry,
@@ -107,8 +113,18 @@ impl MotorDrive {
         }
         self.next_reopen_ns = now_ns + REOPEN_EVERY_NS;
         let s = &self.settings;
-        match port::open(&s.path, s.baud, s.reply_timeout) {
-            Ok(mut p) => match self.link.hello(&mut p) {
+        let reopened = match self.reopened.take() {
+            // An Arduino resets at every open: greet the same port through its boot wait.
+            Some((p, t)) if now_ns.saturating_sub(t) <= s.boot_wait.as_nanos() as u64 => {
+                Some((p, t))
+            }
+            _ => port::open(&s.path, s.baud, s.reply_timeout)
+                .map_err(|e| tracing::debug!(error = %e, "port still gone"))
+                .ok()
+                .map(|p| (p, now_ns)),
+        };
+        if let Some((mut p, opened_ns)) = reopened {
+            match self.link.hello(&mut p) {
                 Ok(()) => {
                     tracing::info!(port = %s.path, "motor link up again; odometry baseline reset");
                     self.port = Some(p);
@@ -120,10 +136,12 @@ impl MotorDrive {
                     self.reading.link = DriveLink::Up;
                 }
                 Err(e) => {
-                    tracing::debug!(error = %e, "port back but the controller does not answer yet")
+                    tracing::debug!(error = %e, "port back but the controller does not answer yet");
+                    if !e.port_lost() {
+                        self.reopened = Some((p, opened_ns));
+                    }
                 }
-            },
-            Err(e) => tracing::debug!(error = %e, "port still gone"),
+            }
         }
     }
 

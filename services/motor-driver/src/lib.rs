@@ -37,7 +37,7 @@ pub fn limits(m: &MotorConfig) -> WheelLimits {
 pub fn link(m: &MotorConfig) -> Box<dyn link::MotorLink> {
     let timeout = Duration::from_secs_f64(m.reply_timeout_ms * 1e-3);
     match m.protocol {
-        MotorProtocol::Arduino => Box::new(link::ArduinoLink::new(timeout)),
+        MotorProtocol::Arduino => Box::new(link::ArduinoLink::new(timeout, m.baud)),
         MotorProtocol::Roboclaw => Box::new(link::RoboclawLink::new(
             m.roboclaw_address,
             timeout,

@@ -38,8 +38,14 @@ impl LinkError {
 /// `motor.protocol`.
 pub trait MotorLink: Send {
     /// Start-up on a freshly opened port (e.g. the RoboClaw serial timeout); proves the
-    /// controller answers.
+    /// controller answers. Retried until `motor.boot_wait_ms` has passed.
     fn hello(&mut self, port: &mut TTYPort) -> Result<(), LinkError>;
+    /// What [`MotorLink::hello`] sends, in the manual's or the firmware's words (for the
+    /// error when the controller never answers).
+    fn greeting(&self) -> &'static str;
+    /// The likely causes of a controller that never answers the greeting, with the keys
+    /// to change.
+    fn silent_causes(&self) -> &'static str;
     /// Sets both wheels' speed, encoder counts per second (left, right).
     fn set_wheels(&mut self, port: &mut TTYPort, counts_per_s: [f64; 2]) -> Result<(), LinkError>;
     /// Reads both encoder counts (left, right), unwrapped to 64 bits.
@@ -94,18 +100,37 @@ fn flush_input(port: &mut TTYPort) {
     }
 }
 
-/// ROSArduinoBridge: `m L R` in counts per PID frame, `e` for the encoders.
+/// ROSArduinoBridge: `b` (the baud rate) and `e` to greet, `m L R` in ticks per 33 ms PID
+/// frame, `e` for the encoders (the firmware's `long`, 32 bits, unwrapped here).
 pub struct ArduinoLink {
     timeout: Duration,
+    baud: u32,
     reader: arduino::ReplyReader,
+    unwrap: [keepsight_drive::EncoderUnwrap; 2],
 }
 
 impl ArduinoLink {
-    /// A link waiting `timeout` for each reply.
-    pub fn new(timeout: Duration) -> Self {
+    /// The encoder counts of `e`'s reply: the firmware's `long readEncoder()`, 32 bits,
+    /// unwrapped; anything wider is not a reading.
+    fn counts(&mut self, reply: arduino::Reply) -> Result<[i64; 2], LinkError> {
+        let arduino::Reply::Counts { left, right } = reply else {
+            return Err(malformed(format!("expected counts, got {reply:?}")));
+        };
+        match [left, right].map(|c| i32::try_from(c).map(|c| c as u32)) {
+            [Ok(l), Ok(r)] => Ok([self.unwrap[0].update(l), self.unwrap[1].update(r)]),
+            _ => Err(malformed(format!(
+                "encoder counts {left} {right} beyond 32 bits"
+            ))),
+        }
+    }
+
+    /// A link waiting `timeout` for each reply, to a firmware built for `baud`.
+    pub fn new(timeout: Duration, baud: u32) -> Self {
         ArduinoLink {
             timeout,
+            baud,
             reader: arduino::ReplyReader::default(),
+            unwrap: Default::default(),
         }
     }
 
@@ -126,24 +151,61 @@ impl ArduinoLink {
     }
 }
 
+fn malformed(what: String) -> LinkError {
+    LinkError::Decode(DecodeError::Malformed(what))
+}
+
 impl MotorLink for ArduinoLink {
     fn hello(&mut self, port: &mut TTYPort) -> Result<(), LinkError> {
-        self.read_encoders(port).map(|_| ())
+        // The reference host's handshake: `b` must answer the baud rate.
+        match self.ask(port, arduino::Command::GetBaud)? {
+            arduino::Reply::Value(v) if v == i64::from(self.baud) => {}
+            arduino::Reply::Value(v) => {
+                return Err(malformed(format!(
+                    "`b` answered {v}: the firmware's BAUDRATE is {v}, set motor.baud = {v}"
+                )));
+            }
+            other => {
+                return Err(malformed(format!(
+                    "`b` answered {other:?}, not the baud rate"
+                )));
+            }
+        }
+        self.unwrap = Default::default();
+        match self.ask(port, arduino::Command::ReadEncoders)? {
+            arduino::Reply::Invalid => Err(malformed(format!(
+                "`b` answered {} but `e` answered Invalid Command: the firmware was built without #define USE_BASE",
+                self.baud
+            ))),
+            reply => self.counts(reply).map(|_| ()),
+        }
+    }
+
+    fn greeting(&self) -> &'static str {
+        "ROSArduinoBridge `b` (GET_BAUDRATE), then `e` (READ_ENCODERS)"
+    }
+
+    fn silent_causes(&self) -> &'static str {
+        "the board was still resetting after the port opened (raise motor.boot_wait_ms), the firmware \
+         runs at another baud rate (its BAUDRATE; motor.baud), it is not ROSArduinoBridge \
+         (motor.protocol), it was built without #define USE_BASE, or TX/RX are not wired"
     }
 
     fn set_wheels(&mut self, port: &mut TTYPort, counts_per_s: [f64; 2]) -> Result<(), LinkError> {
-        let [left, right] = counts_per_s.map(|c| (c / arduino::PID_RATE_HZ).round() as i32);
+        let [left, right] = counts_per_s.map(|c| {
+            arduino::ticks_per_frame(c)
+                .round()
+                .clamp(f64::from(i16::MIN), f64::from(i16::MAX)) as i32
+        });
         match self.ask(port, arduino::Command::Motors { left, right })? {
             arduino::Reply::Ok => Ok(()),
-            other => Err(DecodeError::Malformed(format!("expected OK, got {other:?}")).into()),
+            other => Err(malformed(format!("expected OK, got {other:?}"))),
         }
     }
 
     fn read_encoders(&mut self, port: &mut TTYPort) -> Result<[i64; 2], LinkError> {
-        match self.ask(port, arduino::Command::ReadEncoders)? {
-            arduino::Reply::Counts { left, right } => Ok([left, right]),
-            other => Err(DecodeError::Malformed(format!("expected counts, got {other:?}")).into()),
-        }
+        let reply = self.ask(port, arduino::Command::ReadEncoders)?;
+        self.counts(reply)
     }
 
     fn bytes_per_cycle(&self) -> usize {
@@ -152,7 +214,8 @@ impl MotorLink for ArduinoLink {
     }
 }
 
-/// RoboClaw packet serial: 37 (signed speeds), 78 (both encoders), 14 at start-up.
+/// RoboClaw packet serial: 21 (firmware version) and 14 (serial timeout) at start-up, 37
+/// (signed speeds of both motors), 78 (both encoder counters).
 pub struct RoboclawLink {
     address: u8,
     timeout: Duration,
@@ -176,11 +239,11 @@ impl RoboclawLink {
         port: &mut TTYPort,
         request: roboclaw::Request,
     ) -> Result<roboclaw::Reply, LinkError> {
-        let want = request.reply_len();
         let address = self.address;
-        let mut got = Vec::with_capacity(want);
+        let mut got = Vec::with_capacity(16);
         exchange(port, &request.encode(address), self.timeout, |bytes| {
             got.extend_from_slice(bytes);
+            let want = request.reply_len(&got)?;
             (got.len() >= want).then(|| roboclaw::Reply::decode(address, &request, &got))
         })
     }
@@ -188,10 +251,26 @@ impl RoboclawLink {
 
 impl MotorLink for RoboclawLink {
     fn hello(&mut self, port: &mut TTYPort) -> Result<(), LinkError> {
+        match self.ask(port, roboclaw::Request::ReadVersion)? {
+            roboclaw::Reply::Version(v) => {
+                tracing::info!(address = self.address, firmware = %v.trim_end(), "RoboClaw answers");
+            }
+            other => return Err(malformed(format!("expected the version, got {other:?}"))),
+        }
         let tenths = self.serial_timeout_tenths;
         self.ask(port, roboclaw::Request::SetSerialTimeout { tenths })?;
         self.unwrap = Default::default();
         self.read_encoders(port).map(|_| ())
+    }
+
+    fn greeting(&self) -> &'static str {
+        "RoboClaw 21 (Read Firmware Version), 14 (Set Serial Timeout), 78 (Read Encoder Counters)"
+    }
+
+    fn silent_causes(&self) -> &'static str {
+        "the controller runs at another baud rate (set in Motion Studio; motor.baud), it is not in \
+         packet serial mode or has another address (motor.roboclaw_address), it is not a RoboClaw \
+         (motor.protocol), it is still starting (motor.boot_wait_ms), or S1/S2 are not wired to TX/RX"
     }
 
     fn set_wheels(&mut self, port: &mut TTYPort, counts_per_s: [f64; 2]) -> Result<(), LinkError> {
@@ -206,14 +285,12 @@ impl MotorLink for RoboclawLink {
             roboclaw::Reply::Encoders { m1, m2 } => {
                 Ok([self.unwrap[0].update(m1), self.unwrap[1].update(m2)])
             }
-            other => {
-                Err(DecodeError::Malformed(format!("expected encoders, got {other:?}")).into())
-            }
+            other => Err(malformed(format!("expected encoders, got {other:?}"))),
         }
     }
 
     fn bytes_per_cycle(&self) -> usize {
-        // 37: 12 out + ack; 78: 4 out + 10 back.
-        12 + 1 + 4 + 10
+        // 37: 12 out + ack; 78: 2 out (a read has no CRC) + 8 data and 2 CRC back.
+        12 + 1 + 2 + 10
     }
 }

@@ -29,6 +29,7 @@ fn run(ctx: &ServiceContext) -> Result<(), Failure> {
         baud: m.baud,
         reply_timeout: Duration::from_secs_f64(m.reply_timeout_ms * 1e-3),
         failures_to_down: m.failures_to_down,
+        boot_wait: Duration::from_secs_f64(m.boot_wait_ms * 1e-3),
     };
     let (port, protocol) =
         probe::connect(m).map_err(|e| Failure::bad_input(format!("{}: {e}", e.key())))?;

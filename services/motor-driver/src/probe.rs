@@ -1,16 +1,19 @@
 //! Start-up: open the port and prove the motor controller answers, else say why not in
 //! terms a user can act on (the port, its permissions, the baud rate or protocol). The
-//! driver runs it before it starts; `keepsight doctor` runs it to check a robot.
+//! greeting is retried for `motor.boot_wait_ms`: an Arduino resets when its port opens and
+//! its bootloader drops what comes in for a second or two. The driver runs it before it
+//! starts; `keepsight doctor` runs it to check a robot.
 
 use crate::link::{LinkError, MotorLink};
 use crate::port::{self, OpenError};
 use keepsight_config::MotorConfig;
 use serialport::TTYPort;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 use thiserror::Error;
 
-/// Greetings tried before giving up on a silent controller.
-pub const HELLO_ATTEMPTS: u32 = 5;
+/// A greeting starts at most this often (gentle on a bootloader; a RoboClaw drops a
+/// partial packet after 10 ms, so the next try starts clean).
+pub const GREET_EVERY: Duration = Duration::from_millis(50);
 
 /// Why the controller is not usable.
 #[derive(Debug, Error)]
@@ -28,8 +31,8 @@ pub enum ProbeError {
     },
     /// The port opened but nothing answered in the protocol at that rate.
     #[error(
-        "the {protocol} controller on {path} does not answer at {baud} baud ({attempts} tries, last: {last}); \
-         check motor.baud, motor.protocol and the wiring"
+        "the {protocol} controller on {path} does not answer at {baud} baud 8N1: {attempts} greetings in \
+         {waited_ms} ms (motor.boot_wait_ms = {boot_wait_ms}), each {greeting}; last: {last}; likely causes: {causes}"
     )]
     Silent {
         /// `motor.protocol`.
@@ -40,8 +43,16 @@ pub enum ProbeError {
         baud: u32,
         /// Greetings tried.
         attempts: u32,
+        /// Time spent greeting, ms.
+        waited_ms: u64,
+        /// `motor.boot_wait_ms`.
+        boot_wait_ms: f64,
+        /// What each greeting sent.
+        greeting: &'static str,
         /// The last failure.
         last: String,
+        /// What usually causes it.
+        causes: &'static str,
     },
 }
 
@@ -55,33 +66,55 @@ impl ProbeError {
     }
 }
 
-/// Greets the controller on an open `port` with `link` until it answers.
+/// Greets the controller on an open `port` with `link` until it answers, for at least
+/// `motor.boot_wait_ms` (at least once).
 pub fn greet(
     link: &mut dyn MotorLink,
     port: &mut TTYPort,
     m: &MotorConfig,
 ) -> Result<(), ProbeError> {
-    let mut last_error = None;
-    for _ in 0..HELLO_ATTEMPTS {
-        match link.hello(port) {
-            Ok(()) => return Ok(()),
+    let started = Instant::now();
+    let wait = Duration::from_secs_f64(m.boot_wait_ms * 1e-3);
+    let mut attempts = 0;
+    let last = loop {
+        let attempt = Instant::now();
+        attempts += 1;
+        let e = match link.hello(port) {
+            Ok(()) => {
+                if attempts > 1 {
+                    tracing::info!(
+                        attempts,
+                        waited_ms = started.elapsed().as_millis() as u64,
+                        "the controller answered"
+                    );
+                }
+                return Ok(());
+            }
             Err(e) if e.port_lost() => {
                 return Err(ProbeError::Lost {
                     path: m.port.clone(),
                     source: e,
                 });
             }
-            Err(e) => last_error = Some(e),
+            Err(e) => e,
+        };
+        tracing::debug!(attempts, error = %e, "no answer to the greeting yet");
+        if started.elapsed() >= wait {
+            break e;
         }
-        // A RoboClaw drops a packet after a 10 ms pause: the next try starts clean.
-        std::thread::sleep(Duration::from_millis(20));
-    }
+        let pause = GREET_EVERY.saturating_sub(attempt.elapsed());
+        std::thread::sleep(pause.max(Duration::from_millis(20)));
+    };
     Err(ProbeError::Silent {
         protocol: m.protocol.name(),
         path: m.port.clone(),
         baud: m.baud,
-        attempts: HELLO_ATTEMPTS,
-        last: last_error.map_or_else(|| "nothing".into(), |e| e.to_string()),
+        attempts,
+        waited_ms: started.elapsed().as_millis() as u64,
+        boot_wait_ms: m.boot_wait_ms,
+        greeting: link.greeting(),
+        last: last.to_string(),
+        causes: link.silent_causes(),
     })
 }
 
