@@ -46,14 +46,12 @@ fn command(remote: &Remote, endpoint: &str, run: Option<&str>) -> Result<Command
     if let Some(r) = run {
         cmd.args(["--run", r]);
     }
-    // The child's own errors come as one `keepsight: ...` line; Zenoh's connection retries
-    // are not the user's business unless asked for.
+    // The child's own errors come as one `keepsight: ...` line; Zenoh's own records (an
+    // ERROR per refused handshake, a dozen before a wrong credential's one line) are not the
+    // user's business unless asked for (`RUST_LOG=...,zenoh=debug`).
     let filter = std::env::var("RUST_LOG").unwrap_or_else(|_| "warn".into());
     if !filter.contains("zenoh") {
-        cmd.env(
-            "RUST_LOG",
-            format!("{filter},zenoh=error,zenoh_transport=error"),
-        );
+        cmd.env("RUST_LOG", format!("{filter},zenoh=off"));
     }
     Ok(cmd)
 }

@@ -60,7 +60,7 @@ fn pick_run(
         None if runs.is_empty() => {
             return Err(Failure::failed(format!(
                 "no keepsight run answered at {endpoints:?} (is its [link] enabled and listening \
-                 there? does it need --credential?)"
+                 there? does it need --credential, or another one?)"
             )));
         }
         None => {
