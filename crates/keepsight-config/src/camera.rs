@@ -15,13 +15,28 @@ pub enum CameraBackend {
     Device,
     /// A video file or an image sequence.
     File,
+    /// A GStreamer pipeline through OpenCV `VideoCapture` (`CAP_GSTREAMER`): a CSI camera
+    /// (`nvarguscamerasrc`), an RTSP/RTP stream, or `v4l2src` with GStreamer's own formats.
+    Gstreamer,
+}
+
+impl CameraBackend {
+    /// The value's name in the config (`synthetic`, `device`, `file`, `gstreamer`).
+    pub fn name(self) -> &'static str {
+        match self {
+            CameraBackend::Synthetic => "synthetic",
+            CameraBackend::Device => "device",
+            CameraBackend::File => "file",
+            CameraBackend::Gstreamer => "gstreamer",
+        }
+    }
 }
 
 /// `[camera]` section.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct CameraConfig {
-    /// `synthetic`, `device` or `file`.
+    /// `synthetic`, `device`, `file` or `gstreamer`.
     pub backend: CameraBackend,
     /// Image width, pixels.
     pub width_px: u32,
@@ -59,6 +74,8 @@ pub struct CameraConfig {
     pub device: DeviceCameraConfig,
     /// Video file settings.
     pub file: FileCameraConfig,
+    /// GStreamer pipeline settings.
+    pub gstreamer: GstreamerCameraConfig,
 }
 
 impl Default for CameraConfig {
@@ -78,6 +95,7 @@ impl Default for CameraConfig {
             synthetic: SyntheticCameraConfig::default(),
             device: DeviceCameraConfig::default(),
             file: FileCameraConfig::default(),
+            gstreamer: GstreamerCameraConfig::default(),
         }
     }
 }
@@ -187,6 +205,70 @@ impl Default for FileCameraConfig {
             playback: FilePlayback::Native,
         }
     }
+}
+
+/// `[camera.gstreamer]`: a GStreamer pipeline opened with OpenCV's `CAP_GSTREAMER`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GstreamerCameraConfig {
+    /// A `gst-launch-1.0` pipeline description whose last element is an `appsink`, which
+    /// OpenCV reads; it should deliver `video/x-raw,format=GRAY8` (or BGR) frames of
+    /// `camera.width_px` x `camera.height_px`. `appsink drop=true max-buffers=1 sync=false`
+    /// keeps only the newest frame and hands it over at once.
+    pub pipeline: String,
+}
+
+/// Longest `camera.gstreamer.pipeline` accepted, bytes.
+pub const MAX_GSTREAMER_PIPELINE_BYTES: usize = 4096;
+
+impl Default for GstreamerCameraConfig {
+    fn default() -> Self {
+        GstreamerCameraConfig {
+            pipeline: "v4l2src device=/dev/video0 ! videoconvert ! video/x-raw,format=GRAY8 ! \
+                       appsink drop=true max-buffers=1 sync=false"
+                .into(),
+        }
+    }
+}
+
+impl GstreamerCameraConfig {
+    /// Why `pipeline` cannot be opened as a camera, if it cannot: empty, too long, or its
+    /// last element is not an `appsink` (OpenCV reads frames from one).
+    pub fn problem(&self) -> Option<String> {
+        let text = self.pipeline.trim();
+        if text.is_empty() {
+            return Some("is empty; give a GStreamer pipeline ending in appsink".into());
+        }
+        if text.len() > MAX_GSTREAMER_PIPELINE_BYTES {
+            return Some(format!(
+                "is {} bytes long, more than {MAX_GSTREAMER_PIPELINE_BYTES}",
+                text.len()
+            ));
+        }
+        let last = last_element(text);
+        let factory = last.split_whitespace().next().unwrap_or("");
+        (factory != "appsink").then(|| {
+            format!(
+                "must end in an appsink element (OpenCV reads frames from it), but its last \
+                 element is `{}`; append `! appsink drop=true max-buffers=1 sync=false`",
+                last.trim()
+            )
+        })
+    }
+}
+
+/// The last element of a pipeline description: the text after its last `!` outside quotes.
+fn last_element(pipeline: &str) -> &str {
+    let mut quoted = false;
+    let mut start = 0;
+    for (i, c) in pipeline.char_indices() {
+        match c {
+            '"' => quoted = !quoted,
+            '!' if !quoted => start = i + 1,
+            _ => {}
+        }
+    }
+    &pipeline[start..]
 }
 
 impl CameraConfig {
@@ -337,6 +419,12 @@ impl CameraConfig {
         for (i, c) in self.distortion.iter().enumerate() {
             v.finite(&format!("camera.distortion[{i}]"), *c);
         }
+        if self.backend == CameraBackend::Gstreamer {
+            let problem = self.gstreamer.problem();
+            v.check(problem.is_none(), "camera.gstreamer.pipeline", || {
+                problem.clone().unwrap_or_default()
+            });
+        }
         let s = &self.synthetic;
         v.in_range(
             "camera.synthetic.background_dn",
@@ -366,5 +454,81 @@ impl CameraConfig {
                 || format!("must be an LED index 0-3 (TL, TR, BR, BL), got {led}"),
             );
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::{ConfigError, parse};
+
+    const REALTIME: &str = "scenario.timing=\"realtime\"";
+    const GSTREAMER: &str = "camera.backend=\"gstreamer\"";
+
+    fn with(overrides: &[&str]) -> Result<crate::Config, ConfigError> {
+        let ov: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+        parse("t.toml", "", &ov)
+    }
+
+    #[test]
+    fn a_gstreamer_camera_takes_its_pipeline_from_the_config() {
+        let pipeline = "udpsrc port=5600 ! rtpvrawdepay ! videoconvert ! appsink name=cam";
+        let c = with(&[
+            GSTREAMER,
+            REALTIME,
+            &format!("camera.gstreamer.pipeline='{pipeline}'"),
+        ])
+        .unwrap();
+        assert_eq!(c.camera.backend, super::CameraBackend::Gstreamer);
+        assert_eq!(c.camera.gstreamer.pipeline, pipeline);
+        // The default pipeline is a valid one.
+        with(&[GSTREAMER, REALTIME]).unwrap();
+    }
+
+    #[test]
+    fn a_gstreamer_camera_is_rejected_in_lockstep() {
+        let e = with(&[GSTREAMER]).unwrap_err();
+        assert_eq!(e.key, "camera.backend");
+        assert!(e.reason.contains("realtime"), "{e}");
+    }
+
+    #[test]
+    fn a_pipeline_without_an_appsink_at_its_end_is_named() {
+        for (pipeline, needle) in [
+            ("videotestsrc ! autovideosink", "`autovideosink`"),
+            ("appsink ! fakesink", "`fakesink`"),
+            ("   ", "empty"),
+        ] {
+            let e = with(&[
+                GSTREAMER,
+                REALTIME,
+                &format!("camera.gstreamer.pipeline='{pipeline}'"),
+            ])
+            .unwrap_err();
+            assert_eq!(e.key, "camera.gstreamer.pipeline", "{pipeline}: {e}");
+            assert!(e.reason.contains(needle), "{pipeline}: {e}");
+        }
+        // A `!` inside quotes (a caps string) does not end an element.
+        let quoted = r#"videotestsrc ! capsfilter caps="video/x-raw ! x" ! appsink"#;
+        let c = super::GstreamerCameraConfig {
+            pipeline: quoted.into(),
+        };
+        assert_eq!(c.problem(), None);
+        let long = super::GstreamerCameraConfig {
+            pipeline: format!("{} ! appsink", "a".repeat(5000)),
+        };
+        assert!(long.problem().unwrap().contains("4096"));
+    }
+
+    #[test]
+    fn backend_names_are_the_config_values() {
+        for backend in ["synthetic", "device", "file", "gstreamer"] {
+            let c: super::CameraBackend = toml::Value::String(backend.into()).try_into().unwrap();
+            assert_eq!(c.name(), backend);
+        }
+    }
+
+    #[test]
+    fn another_backend_ignores_the_pipeline() {
+        with(&["camera.gstreamer.pipeline=''"]).unwrap();
     }
 }

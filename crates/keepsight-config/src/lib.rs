@@ -21,7 +21,7 @@ mod validate;
 
 pub use camera::{
     CameraBackend, CameraConfig, DeviceCameraConfig, DistractorConfig, FileCameraConfig,
-    FilePlayback, SyntheticCameraConfig,
+    FilePlayback, GstreamerCameraConfig, MAX_GSTREAMER_PIPELINE_BYTES, SyntheticCameraConfig,
 };
 pub use controller::{ControlLaw, ControllerConfig, EstimatorKind};
 pub use duration::{duration_from_ms, duration_from_s};
@@ -261,7 +261,7 @@ impl Config {
         v.check(
             self.camera.backend != CameraBackend::Synthetic || sim || emulated,
             "camera.backend",
-            || "\"synthetic\" renders from a simulated pose (plant-sim, or the motor emulator: motor.emulator.enabled = true); use \"device\" or \"file\" with a motor driver".into(),
+            || "\"synthetic\" renders from a simulated pose (plant-sim, or the motor emulator: motor.emulator.enabled = true); use \"device\", \"gstreamer\" or \"file\" with a motor driver".into(),
         );
         v.check(!(sim && self.motor.emulator.enabled), "motor.emulator.enabled", || {
             "the motor emulator stands in for the robot behind a motor driver: set plant.kind = \"motor-driver\"".into()
@@ -278,6 +278,16 @@ impl Config {
             || {
                 "\"file\" replays a recording at its own pace and cannot follow the lockstep \
                  plant; set scenario.timing = \"realtime\" to replay it"
+                    .into()
+            },
+        );
+        v.check(
+            !(self.camera.backend == CameraBackend::Gstreamer
+                && self.scenario.timing == Timing::Lockstep),
+            "camera.backend",
+            || {
+                "\"gstreamer\" is a live camera on its own clock and cannot follow the lockstep \
+                 plant; set scenario.timing = \"realtime\""
                     .into()
             },
         );

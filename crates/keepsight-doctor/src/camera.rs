@@ -39,11 +39,11 @@ pub fn check_camera(config: &Config, checks: &mut Vec<Check>) -> Option<Frame> {
         ..PlantState::default()
     };
     let mut pixels = vec![0u8; w as usize * h as usize];
-    let frames = if cam.backend == CameraBackend::Device {
-        RATE_FRAMES
-    } else {
-        1
-    };
+    let live = matches!(
+        cam.backend,
+        CameraBackend::Device | CameraBackend::Gstreamer
+    );
+    let frames = if live { RATE_FRAMES } else { 1 };
     let mut first_at = None;
     let mut read = 0u64;
     for seq in 0..frames {
@@ -74,6 +74,7 @@ pub fn check_camera(config: &Config, checks: &mut Vec<Check>) -> Option<Frame> {
         CameraBackend::Synthetic => "the synthetic camera at scenario.start".to_owned(),
         CameraBackend::Device => format!("{}", cam.device.path.display()),
         CameraBackend::File => format!("{}", cam.file.path.display()),
+        CameraBackend::Gstreamer => "camera.gstreamer.pipeline".to_owned(),
     };
     if read == 0 {
         checks.push(Check::new(
@@ -85,7 +86,9 @@ pub fn check_camera(config: &Config, checks: &mut Vec<Check>) -> Option<Frame> {
         return None;
     }
     checks.push(match cam.backend {
-        CameraBackend::Device => rate_check(&origin, w, h, cam.fps, read, elapsed_s),
+        CameraBackend::Device | CameraBackend::Gstreamer => {
+            rate_check(&origin, w, h, cam.fps, read, elapsed_s)
+        }
         CameraBackend::Synthetic => Check::ok(
             "camera",
             format!(

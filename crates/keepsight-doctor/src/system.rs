@@ -29,7 +29,13 @@ fn group_id(name: &str) -> Option<libc::gid_t> {
 /// config uses.
 pub fn check_groups(config: &Config) -> Check {
     let mut needed = Vec::new();
-    if config.camera.backend == CameraBackend::Device {
+    // A pipeline's camera source opens a /dev/video* node too (not an RTP or RTSP stream).
+    let pipeline = &config.camera.gstreamer.pipeline;
+    let video_pipeline = config.camera.backend == CameraBackend::Gstreamer
+        && ["v4l2src", "nvarguscamerasrc", "libcamerasrc"]
+            .iter()
+            .any(|src| pipeline.contains(src));
+    if config.camera.backend == CameraBackend::Device || video_pipeline {
         needed.push("video");
     }
     if config.plant.kind != PlantKind::Sim {

@@ -99,6 +99,9 @@ impl Engine {
                 CameraBackend::Synthetic => Some(SyntheticCamera::new(config)),
                 CameraBackend::Device => return Err(EngineError::UnsupportedCamera("device")),
                 CameraBackend::File => return Err(EngineError::UnsupportedCamera("file")),
+                CameraBackend::Gstreamer => {
+                    return Err(EngineError::UnsupportedCamera("gstreamer"));
+                }
             },
         };
         let (w, h) = (config.camera.width_px, config.camera.height_px);

@@ -46,6 +46,20 @@ pub enum CameraError {
         /// What went wrong.
         reason: String,
     },
+    /// The GStreamer pipeline could not be opened or stopped delivering frames.
+    #[error(
+        "camera.gstreamer.pipeline = \"{pipeline}\": {reason}; check that its source is running and \
+         that it delivers camera.width_px x camera.height_px frames"
+    )]
+    GstreamerFailed {
+        /// The configured pipeline.
+        pipeline: String,
+        /// What went wrong.
+        reason: String,
+    },
+    /// A stop signal arrived while the camera was still opening.
+    #[error("stopped while opening the camera")]
+    Stopped,
     /// The recording ended before all the frames it announces: cut short or damaged.
     #[error(
         "camera.file.path = \"{}\": truncated or damaged: it ends after {frames_read} of the {frames_expected} \

@@ -2,9 +2,9 @@
 //! converted to Gray8 straight into the caller's buffer. The library hands out frames and the
 //! file's frame rate; pacing (`camera.file.playback`) is the wiring's job.
 
-use crate::device::gray8_header;
 use crate::error::CameraError;
 use crate::image::convert_to_gray_into;
+use crate::live::gray8_header;
 use crate::truth::{TruthRow, read_truth, truth_path};
 use keepsight_config::CameraConfig;
 use keepsight_msgs::FrameHeader;

@@ -1,5 +1,6 @@
-//! keepsight camera library: the synthetic LED renderer, the V4L2 device and video-file frame
-//! sources (all through OpenCV) and the lossless recorder. The service binary only wires
+//! keepsight camera library: the synthetic LED renderer, the live cameras (a V4L2 device or a
+//! GStreamer pipeline, sharing one capture loop), the video-file frame source (all through
+//! OpenCV) and the lossless recorder. The service binary only wires
 //! these to iceoryx2; everything here is testable without IPC.
 //!
 //! Every source writes Gray8 frames into a caller-provided `&mut [u8]` with a row stride
@@ -10,7 +11,9 @@
 pub mod device;
 pub mod error;
 pub mod file;
+pub mod gstreamer;
 pub mod image;
+pub mod live;
 pub mod noise;
 pub mod record;
 pub mod service;
@@ -19,9 +22,11 @@ pub mod spot;
 pub mod synthetic;
 pub mod truth;
 
-pub use device::DeviceSource;
+pub use device::open_device;
 pub use error::CameraError;
 pub use file::FileSource;
+pub use gstreamer::open_gstreamer;
+pub use live::LiveSource;
 pub use record::{
     FrameRecorder, RecordingFormat, RecordingInfo, record_synthetic, requests_for_trajectory,
 };

@@ -1,5 +1,5 @@
 //! `keepsight-camera`: the camera service with the synthetic source only ([`serve`]); for a
-//! device or a video file it replaces itself with `keepsight-camera-video`, which has every
+//! device, a GStreamer pipeline or a video file it replaces itself with `keepsight-camera-video`, which has every
 //! backend, so a synthetic run never loads OpenCV's video I/O.
 
 use keepsight_camera::service::{VIDEO_BINARY, serve};
@@ -18,7 +18,7 @@ fn main() -> ExitCode {
     keepsight_runtime::service_main(
         "keepsight-camera",
         "camera",
-        "Camera service: synthetic, V4L2 device or video file",
+        "Camera service: synthetic, V4L2 device, GStreamer pipeline or video file",
         |ctx| serve(ctx, open_synthetic),
     )
 }

@@ -1,12 +1,14 @@
 //! The camera service's loop: publishes `camera/frame` zero-copy from a [`FrameSource`] (the
-//! backend `camera.backend` names: synthetic, V4L2 device or video file). One loop: it asks
+//! backend `camera.backend` names: synthetic, V4L2 device, GStreamer pipeline
+//! or video file). One loop: it asks
 //! the source for the next frame, straight into the loaned shared-memory frame, whenever the
 //! source's [`FrameTrigger`] says:
 //!
 //! - synthetic, lockstep: one frame per published state (frame seq = state seq, capture
 //!   time = plant time); realtime: one frame per camera period on the wall clock, from the
 //!   newest state.
-//! - device: as fast as the device delivers.
+//! - device or GStreamer pipeline (a live camera): each frame as it comes, on the camera's
+//!   own clock, stamped at its arrival.
 //! - file: at its own rate, or as fast as the estimator consumes it; exits 0 at the end.
 //!
 //! `publish_time_ns` is always CLOCK_MONOTONIC, so per-hop latency is measurable in both
@@ -14,7 +16,7 @@
 //!
 //! Two binaries run it: `keepsight-camera` opens only the synthetic source, so it does not
 //! load OpenCV's video I/O (over 200 shared libraries: start-up time and memory); for a
-//! device or a file it replaces itself with `keepsight-camera-video`
+//! device, a pipeline or a file it replaces itself with `keepsight-camera-video`
 //! ([`VIDEO_BINARY`]), which opens every backend ([`crate::open_frame_source`]).
 
 use crate::{CameraError, FrameInput, FrameSource, FrameTrigger};
@@ -27,7 +29,7 @@ use keepsight_runtime::{Failure, ServiceContext};
 use std::ops::ControlFlow;
 use std::time::{Duration, Instant};
 
-/// The camera binary with every backend (device and file besides synthetic).
+/// The camera binary with every backend (device, GStreamer and file besides synthetic).
 pub const VIDEO_BINARY: &str = "keepsight-camera-video";
 
 /// How long the file player waits for the pose of its previous frame before playing on.
@@ -104,7 +106,12 @@ pub fn serve(
         width_px: w,
         frame_bytes: w as usize * h as usize,
     };
-    let mut source = open(cfg).map_err(Failure::bad_input)?;
+    let mut source = match open(cfg) {
+        Ok(source) => source,
+        // A stop signal while a live camera was opening: nothing was published yet.
+        Err(CameraError::Stopped) => return Ok(()),
+        Err(e) => return Err(Failure::bad_input(e)),
+    };
     let period = Duration::from_nanos(cfg.camera.period_ns());
     let trigger = source.trigger(cfg.scenario.timing, period);
     // Sources that render from a simulated pose read it: the plant simulator's state, or the
@@ -121,7 +128,7 @@ pub fn serve(
             Some(ctx.participant.subscriber(pose_topic)?)
         }
         (CameraBackend::Synthetic, _) => Some(ctx.participant.polled_subscriber(pose_topic)?),
-        (CameraBackend::Device | CameraBackend::File, _) => None,
+        (CameraBackend::Device | CameraBackend::File | CameraBackend::Gstreamer, _) => None,
     };
     let poses: Option<Subscriber<PoseEstimate>> = match trigger {
         FrameTrigger::PoseOfPrevious => Some(ctx.participant.subscriber(topics::VISION_POSE)?),

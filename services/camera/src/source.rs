@@ -8,7 +8,7 @@
 //! `keepsight-config` and map it in [`open_frame_source`]. Neither the service's loop nor
 //! `teach` changes.
 
-use crate::{CameraError, DeviceSource, FileSource, SyntheticCamera};
+use crate::{CameraError, FileSource, LiveSource, SyntheticCamera};
 use keepsight_config::{CameraBackend, Config, FilePlayback, Timing};
 use keepsight_msgs::{FrameHeader, PlantState};
 use std::time::Duration;
@@ -20,7 +20,8 @@ pub enum FrameTrigger {
     EachPlantState,
     /// One frame per period of the wall clock, from the newest `plant/state` sample.
     Period(Duration),
-    /// The source blocks until its next frame (a camera device).
+    /// The source blocks until its next frame, which comes on the camera's own clock (a
+    /// live camera: a V4L2 device or a GStreamer pipeline).
     Blocking,
     /// As soon as the estimator published the pose of the previous frame (a file played as
     /// fast as consumed).
@@ -32,7 +33,8 @@ pub enum FrameTrigger {
 pub struct FrameInput<'a> {
     /// Frame sequence (sources with their own numbering ignore it).
     pub seq: u64,
-    /// Capture stamp on the caller's clock, ns.
+    /// Capture stamp on the caller's clock, ns (a live camera, whose frames come on its own
+    /// clock, stamps each frame itself when it arrives, on the same CLOCK_MONOTONIC).
     pub capture_time_ns: u64,
     /// The newest plant state (needed by sources that render from the simulated plant).
     pub state: Option<&'a PlantState>,
@@ -96,15 +98,16 @@ impl FrameSource for SyntheticCamera {
     }
 }
 
-impl FrameSource for DeviceSource {
+impl FrameSource for LiveSource {
+    /// The camera's next frame, stamped at its arrival; `None` when a stop signal came
+    /// while waiting for it.
     fn next_frame(
         &mut self,
-        input: FrameInput<'_>,
+        _input: FrameInput<'_>,
         dst: &mut [u8],
         stride_bytes: u32,
     ) -> Result<Option<FrameHeader>, CameraError> {
-        self.read_into(dst, stride_bytes, input.capture_time_ns)
-            .map(Some)
+        self.read_into(dst, stride_bytes)
     }
 
     fn trigger(&self, _timing: Timing, _period: Duration) -> FrameTrigger {
@@ -164,7 +167,8 @@ impl FrameSource for FilePlayer {
 pub fn open_frame_source(config: &Config) -> Result<Box<dyn FrameSource>, CameraError> {
     Ok(match config.camera.backend {
         CameraBackend::Synthetic => Box::new(SyntheticCamera::new(config)),
-        CameraBackend::Device => Box::new(DeviceSource::open(&config.camera)?),
+        CameraBackend::Device => Box::new(crate::open_device(config)?),
+        CameraBackend::Gstreamer => Box::new(crate::open_gstreamer(config)?),
         CameraBackend::File => Box::new(FilePlayer::new(
             FileSource::open(&config.camera)?,
             config.camera.file.playback,

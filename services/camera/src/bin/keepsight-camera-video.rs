@@ -1,5 +1,6 @@
 //! `keepsight-camera-video`: the camera service with every backend (synthetic, V4L2 device,
-//! video file). `keepsight-camera` replaces itself with it for a device or a file.
+//! GStreamer pipeline, video file). `keepsight-camera` replaces itself with it for a device, a
+//! pipeline or a file.
 
 use std::process::ExitCode;
 
@@ -7,7 +8,7 @@ fn main() -> ExitCode {
     keepsight_runtime::service_main(
         "keepsight-camera",
         "camera",
-        "Camera service: synthetic, V4L2 device or video file",
+        "Camera service: synthetic, V4L2 device, GStreamer pipeline or video file",
         |ctx| keepsight_camera::service::serve(ctx, keepsight_camera::open_frame_source),
     )
 }
