@@ -2,6 +2,11 @@
 
 use crate::CalibError;
 
+/// The square sizes `--square-mm` accepts, millimetres. The board's corners go to OpenCV
+/// as 32-bit floats: a size far below 0.1 mm rounds them together (or to zero, which fails
+/// OpenCV's own checks), and no printed board has squares above a metre.
+pub const SQUARE_MM_RANGE: std::ops::RangeInclusive<f64> = 0.1..=1000.0;
+
 /// A planar chessboard described by its inner corners (where four squares meet).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Board {
@@ -32,6 +37,12 @@ impl Board {
                 ))
             })
         };
+        if size.trim_start().starts_with('-') {
+            return Err(bad(format!(
+                "\"{size}\": the counts of inner corners are positive whole numbers, \
+                 COLSxROWS (squares - 1 each way, e.g. 9x6)"
+            )));
+        }
         let (cols, rows) = (parse(c)?, parse(r)?);
         if !(3..=100).contains(&cols) || !(3..=100).contains(&rows) {
             return Err(bad(format!(
@@ -44,10 +55,14 @@ impl Board {
                  different counts (e.g. 9x6)"
             )));
         }
-        if !(square_mm.is_finite() && square_mm > 0.0 && square_mm <= 1000.0) {
+        if !SQUARE_MM_RANGE.contains(&square_mm) {
             return Err(CalibError::BadArgument {
                 arg: "--square-mm",
-                reason: format!("must be within (0, 1000] mm, got {square_mm}"),
+                reason: format!(
+                    "must be within [{}, {}] mm, got {square_mm:?}",
+                    SQUARE_MM_RANGE.start(),
+                    SQUARE_MM_RANGE.end()
+                ),
             });
         }
         Ok(Board {
@@ -100,8 +115,14 @@ mod tests {
             ("9x", 25.0, "--board"),
             ("2x6", 25.0, "--board"),
             ("7x7", 25.0, "--board"),
+            ("-3x5", 25.0, "--board"),
             ("9x6", 0.0, "--square-mm"),
+            ("9x6", 1e-300, "--square-mm"),
+            ("9x6", 0.09, "--square-mm"),
+            ("9x6", -3.0, "--square-mm"),
+            ("9x6", 1000.5, "--square-mm"),
             ("9x6", f64::NAN, "--square-mm"),
+            ("9x6", f64::INFINITY, "--square-mm"),
         ] {
             let e = Board::parse(size, mm).unwrap_err();
             assert!(e.to_string().starts_with(arg), "{size} {mm}: {e}");

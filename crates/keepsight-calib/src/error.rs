@@ -2,8 +2,8 @@
 
 use std::path::PathBuf;
 
-/// Why a calibration could not be made. Every variant but [`CalibError::OpenCv`] is bad
-/// input; `Display` is one line `FILE: KEY: REASON`.
+/// Why a calibration could not be made. Every variant but [`CalibError::OpenCv`] and
+/// [`CalibError::OutWrite`] is bad input; `Display` is one line `FILE: KEY: REASON`.
 #[derive(Debug, thiserror::Error)]
 pub enum CalibError {
     /// `--board` is not `COLSxROWS` inner corners, or `--square-mm` is not positive.
@@ -28,6 +28,39 @@ pub enum CalibError {
         /// The file.
         file: PathBuf,
         /// Why.
+        reason: String,
+    },
+    /// An image's header announces more pixels than calibrate decodes
+    /// ([`crate::images::MAX_IMAGE_PIXELS`], [`crate::images::MAX_IMAGE_SIDE_PX`]).
+    #[error(
+        "{}: --images: this image is {width}x{height} px, more than calibrate reads ({} Mpx, {} px a \
+         side); scale the views down to the camera's resolution",
+        file.display(),
+        crate::images::MAX_IMAGE_PIXELS / 1_000_000,
+        crate::images::MAX_IMAGE_SIDE_PX
+    )]
+    ImageTooLarge {
+        /// The file.
+        file: PathBuf,
+        /// Width from its header, pixels.
+        width: u64,
+        /// Height from its header, pixels.
+        height: u64,
+    },
+    /// `--out` names a file calibrate must not replace (bad input, exit code 2).
+    #[error("{}: --out: {reason}", path.display())]
+    OutRefused {
+        /// The `--out` path.
+        path: PathBuf,
+        /// Why it is left alone.
+        reason: String,
+    },
+    /// `--out` cannot be written (not bad input: exit code 1).
+    #[error("{}: --out: cannot write: {reason}", path.display())]
+    OutWrite {
+        /// The `--out` path.
+        path: PathBuf,
+        /// The operating system's reason.
         reason: String,
     },
     /// The images do not all have the same size.
@@ -94,6 +127,6 @@ pub enum CalibError {
 impl CalibError {
     /// Whether the error is bad input (exit code 2) rather than a failure (exit code 1).
     pub fn is_bad_input(&self) -> bool {
-        !matches!(self, CalibError::OpenCv(_))
+        !matches!(self, CalibError::OpenCv(_) | CalibError::OutWrite { .. })
     }
 }

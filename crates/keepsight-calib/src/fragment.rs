@@ -1,6 +1,7 @@
 //! The `[camera]` TOML fragment `keepsight calibrate` writes: paste it into a scenario config
 //! (it replaces `hfov_deg` with the full intrinsics).
 
+use crate::output::FRAGMENT_HEADER;
 use crate::{Board, Calibration};
 
 /// The fragment for `c`, measured with `board` from `source` (a folder or a device), with
@@ -9,7 +10,7 @@ pub fn toml_fragment(c: &Calibration, board: &Board, source: &str) -> String {
     let k = &c.intrinsics;
     let [k1, k2, p1, p2, k3] = k.distortion;
     format!(
-        "# Camera calibration by `keepsight calibrate` from {source}\n\
+        "{FRAGMENT_HEADER} from {source}\n\
          # board: {} inner corners, {} mm squares\n\
          # views used: {} of {} searched\n\
          # RMS reprojection error: {:.3} px\n\
@@ -74,5 +75,10 @@ mod tests {
             (561.25, 559.5, 322.75, 241.125)
         );
         assert_eq!(k.distortion, c.intrinsics.distortion);
+        // calibrate replaces its own fragment without --force.
+        assert_eq!(
+            crate::output::classify(&text),
+            crate::output::Existing::Ours
+        );
     }
 }

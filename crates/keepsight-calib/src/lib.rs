@@ -4,7 +4,8 @@
 //! [`live`]) are searched for the board's inner corners with OpenCV `findChessboardCorners`,
 //! refined to sub-pixel accuracy with `cornerSubPix` ([`detect`]), and fed to OpenCV
 //! `calibrateCamera` ([`solve`]). The result is written as a `[camera]` TOML fragment with
-//! the full intrinsics and the distortion ([`fragment`]) that a scenario config accepts.
+//! the full intrinsics and the distortion ([`fragment`]) that a scenario config accepts,
+//! to a file checked before calibrating and never a config it would destroy ([`output`]).
 //! [`render`] draws chessboard views through a known camera, so the whole chain is tested
 //! against ground truth.
 
@@ -14,6 +15,7 @@ mod error;
 pub mod fragment;
 pub mod images;
 pub mod live;
+pub mod output;
 pub mod render;
 pub mod solve;
 
