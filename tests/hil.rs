@@ -7,7 +7,6 @@
 //! frame, for both protocols; drift of the odometry under wheel slip while vision still
 //! brings the robot home; an unplugged cable; and the safety chain measured at the emulator.
 
-use keepsight_drive::protocol::arduino;
 use keepsight_e2e::{RunResult, Sandbox};
 use std::path::Path;
 
@@ -184,12 +183,10 @@ fn killed_controller_zeroes_the_wheels(protocol: &str) {
     .expect("the wheels were stopped after the kill");
     let stop_ms = (zero_ns - fired_ns) as f64 * 1e-6;
     // plant.watchdog_ms + one cycle at motor.rate_hz + the time the firmware takes to act
-    // on a set-point: ROSArduinoBridge applies targets on its next 30 Hz PID frame, RoboClaw
-    // at once.
-    let firmware_ms = match protocol {
-        "arduino" => 1000.0 / arduino::PID_RATE_HZ,
-        _ => 0.0,
-    };
+    // on a zero: none for either. RoboClaw applies a speed at once; ROSArduinoBridge applies
+    // a target on its next 33 ms PID frame, but `m 0 0` calls setMotorSpeeds(0, 0) in the
+    // command itself (MOTOR_SPEEDS in ROSArduinoBridge.ino).
+    let firmware_ms = 0.0;
     // Wake-ups: the emulator polls its port every 1 ms, and the driver stamps a command when
     // it reads it, up to one serial exchange after it was published (which may be after the
     // kill).

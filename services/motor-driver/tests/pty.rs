@@ -1,7 +1,10 @@
 //! The motor driver against the firmware emulator over a real pseudo-terminal, per protocol:
 //! commands reach the wheels with the right sign and speed, odometry over a driven square
-//! matches the emulated robot, the link survives an unplug and 1% corrupted bytes, and the
-//! firmware's own timeout stops the wheels when the driver is killed.
+//! matches the emulated robot, the driver sends nothing the firmware rejects, the link
+//! survives an unplug and 1% corrupted bytes, the firmware's own timeout stops the wheels
+//! when the driver is killed, the driver waits out a board's boot (an Arduino resets when
+//! its port opens) and names what it tried when nothing answers, and a killed emulator's
+//! port link is cleared by the next one.
 
 mod rig;
 
@@ -59,6 +62,11 @@ fn square(protocol: &str) {
     assert!(t.path_length_m > 1.8, "{}", t.path_length_m);
     assert!(dist_err < 0.01, "distance error {dist_err}");
     assert!(heading_err < 1.0, "heading error {heading_err} deg");
+    // Every byte the driver sent was a valid packet (RoboClaw) or a command the firmware
+    // knows (ROSArduinoBridge).
+    rig.stop_emulator();
+    let log = rig.log_text("keepsight-motor-emulator");
+    assert!(log.contains("rejected=0"), "{log}");
 }
 
 #[test]
@@ -227,6 +235,7 @@ fn firmware_timeout(protocol: &str, expect_ms: std::ops::Range<f64>) {
 
 #[test]
 fn arduino_firmware_stops_after_two_seconds_without_the_driver() {
+    // AUTO_STOP_INTERVAL, checked on every loop, from the last `m` (up to a cycle before).
     firmware_timeout("arduino", 1_900.0..2_100.0);
 }
 
@@ -259,6 +268,171 @@ fn wrong_baud_is_reported() {
         err.contains("motor.baud") && err.contains("does not answer at 115200 baud"),
         "{err}"
     );
+    assert!(err.contains("21 (Read Firmware Version)"), "{err}");
+    assert!(err.contains("packet serial mode"), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+}
+
+/// The board resets when the driver opens the port and drops its input while it boots: the
+/// driver greets it until it answers (within `motor.boot_wait_ms`, default 2 s), then drives.
+fn waits_out_the_boot(protocol: &str, boot_delay_ms: u32) {
+    let delay = format!("motor.emulator.boot_delay_ms={boot_delay_ms}");
+    let mut rig = Rig::new(protocol, &[&delay]);
+    rig.start_emulator();
+    let t0 = Instant::now();
+    rig.start_driver();
+    let ready_ms = t0.elapsed().as_millis();
+    let log = rig.log_text("keepsight-motor-driver");
+    eprintln!(
+        "{protocol}: driver ready {ready_ms} ms after its start, boot delay {boot_delay_ms} ms"
+    );
+    assert!(log.contains("the controller answered"), "{log}");
+    rig.drive(0.2, 0.0, Duration::from_millis(800), |_| {});
+    let t = rig.truth_state.unwrap();
+    assert!(
+        t.pose.x_m > -2.0 + 0.05,
+        "drives after the boot: {:?}",
+        t.pose
+    );
+}
+
+#[test]
+fn arduino_driver_waits_out_the_reset_on_open() {
+    // An Uno's bootloader: about 1.5 s.
+    waits_out_the_boot("arduino", 1_500);
+}
+
+#[test]
+fn roboclaw_driver_waits_out_the_controllers_start_up() {
+    waits_out_the_boot("roboclaw", 700);
+}
+
+#[test]
+fn a_board_that_never_answers_is_one_line_naming_what_was_tried_and_the_causes() {
+    let mut rig = Rig::new(
+        "arduino",
+        &[
+            "motor.emulator.boot_delay_ms=30000",
+            "motor.boot_wait_ms=600",
+        ],
+    );
+    rig.start_emulator();
+    let t0 = Instant::now();
+    let out = rig.run_driver();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        t0.elapsed() >= Duration::from_millis(600),
+        "gave up before the boot wait"
+    );
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    for needle in [
+        "motor.baud: the arduino controller",
+        "does not answer at 57600 baud",
+        "motor.boot_wait_ms = 600",
+        "`b` (GET_BAUDRATE), then `e`",
+        "still resetting",
+        "another baud rate",
+        "not ROSArduinoBridge",
+        "USE_BASE",
+    ] {
+        assert!(err.contains(needle), "{needle:?} in {err}");
+    }
+}
+
+#[test]
+fn firmware_built_without_use_base_is_named() {
+    let mut rig = Rig::new(
+        "arduino",
+        &["motor.emulator.use_base=false", "motor.boot_wait_ms=300"],
+    );
+    rig.start_emulator();
+    let out = rig.run_driver();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains(
+            "`e` answered Invalid Command: the firmware was built without #define USE_BASE"
+        ),
+        "{err}"
+    );
+}
+
+/// Pseudo-terminals opened until `device` exists again: the kernel hands out the lowest
+/// free number, so a killed emulator's number soon names someone else's terminal.
+fn reuse_pty_number(device: &std::path::Path) -> Vec<std::fs::File> {
+    let mut held = Vec::new();
+    while !device.exists() && held.len() < 64 {
+        let ptmx = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .open("/dev/ptmx");
+        held.push(ptmx.unwrap());
+    }
+    held
+}
+
+/// A killed emulator leaves its link and record; the next emulator at that path removes
+/// them (also when the pseudo-terminal number they name belongs to another terminal by
+/// then) and links a new one. A link no record claims, or a plain file, is refused and
+/// left alone.
+#[test]
+fn a_killed_emulators_port_link_is_replaced_and_nothing_else_is_touched() {
+    let mut first = Rig::new("arduino", &[]);
+    first.start_emulator();
+    let old_device = std::fs::read_link(&first.port).unwrap();
+    let emulator = first.emulator.take().unwrap();
+    Rig::signal(&emulator, libc::SIGKILL);
+    let mut emulator = emulator;
+    emulator.wait().unwrap();
+    assert_eq!(
+        std::fs::read_link(&first.port).unwrap(),
+        old_device,
+        "left behind"
+    );
+    let held = reuse_pty_number(&old_device);
+    assert!(
+        old_device.exists(),
+        "{} is another terminal now",
+        old_device.display()
+    );
+    let mut second = Rig::new_at("arduino", &[], Some(first.port.clone()));
+    second.start_emulator();
+    let new_device = std::fs::read_link(&first.port).unwrap();
+    assert_ne!(new_device, old_device);
+    drop(held);
+    second.stop_emulator();
+    assert!(
+        std::fs::symlink_metadata(&first.port).is_err(),
+        "a clean exit removes the link"
+    );
+    let dir = first.port.parent().unwrap().to_owned();
+    let leftovers: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name())
+        .filter(|n| n.to_string_lossy().contains("keepsight-emulator"))
+        .collect();
+    assert!(leftovers.is_empty(), "record left: {leftovers:?}");
+    // Not the emulator's: a link without a record, and a file.
+    for foreign in ["link", "file"] {
+        if foreign == "link" {
+            std::os::unix::fs::symlink("/dev/null", &first.port).unwrap();
+        } else {
+            std::fs::write(&first.port, b"mine").unwrap();
+        }
+        let out = first.run_emulator();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{foreign}: {err}");
+        assert!(err.contains("motor.port"), "{err}");
+        let meta = std::fs::symlink_metadata(&first.port).unwrap();
+        assert_eq!(
+            meta.file_type().is_symlink(),
+            foreign == "link",
+            "{foreign} left as it was"
+        );
+        std::fs::remove_file(&first.port).unwrap();
+    }
 }
 
 /// `keepsight doctor CONFIG --json` on the rig's config (the emulator seen as real hardware:

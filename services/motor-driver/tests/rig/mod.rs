@@ -59,6 +59,11 @@ fn bin(name: &str) -> PathBuf {
 impl Rig {
     /// A config for `protocol` with `overrides` (`--set KEY=VALUE`); nothing started yet.
     pub fn new(protocol: &str, overrides: &[&str]) -> Rig {
+        Rig::new_at(protocol, overrides, None)
+    }
+
+    /// As [`Rig::new`], the port linked at `port` (default: in the rig's directory).
+    pub fn new_at(protocol: &str, overrides: &[&str], port: Option<PathBuf>) -> Rig {
         static N: AtomicU32 = AtomicU32::new(0);
         let dir = tempfile::tempdir().unwrap();
         let id = format!(
@@ -69,7 +74,7 @@ impl Rig {
         let base = dir.path().join("ipc");
         let ns = RunNamespace::with_base(&id, &base).unwrap();
         ns.create().unwrap();
-        let port = dir.path().join("ttyMOTOR");
+        let port = port.unwrap_or_else(|| dir.path().join("ttyMOTOR"));
         let baud = if protocol == "roboclaw" {
             115_200
         } else {
@@ -152,6 +157,19 @@ impl Rig {
                 self.log_text(name)
             );
             std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+
+    /// Runs the emulator to its end (it is expected to fail).
+    pub fn run_emulator(&self) -> Output {
+        self.command("keepsight-motor-emulator").output().unwrap()
+    }
+
+    /// Stops the emulator with SIGTERM and waits for it; its log is then complete.
+    pub fn stop_emulator(&mut self) {
+        if let Some(mut c) = self.emulator.take() {
+            Rig::signal(&c, libc::SIGTERM);
+            c.wait().unwrap();
         }
     }
 
