@@ -463,7 +463,7 @@ fn describe(e: &mcap::McapError) -> String {
     use mcap::McapError as E;
     let text = match e {
         E::BadChunkCrc { saved, calculated } => format!(
-            "its CRC is {saved:08x}, its content gives {calculated:08x}: the chunk's data was changed"
+            "its CRC is {saved:08x}, its content gives {calculated:08x}: the chunk or its CRC was changed"
         ),
         E::DecompressionError(why) => format!("cannot decompress it: {why}"),
         E::RecordTooLarge { len, .. } => format!(

@@ -98,27 +98,51 @@ impl Scan {
             serde_json::from_slice(data).map_err(|e| format!("not JSON: {e}"))
         };
         match Channel::from_topic(&channel.topic) {
+            // A pose may be written before its frame (the recorder's queues are separate).
             Some(Channel::RawPose) => {
                 let p = raw::pose_estimate_from_json(&json()?).map_err(|e| e.to_string())?;
-                if self.frame_seqs.contains(&p.frame_seq) {
-                    self.poses.entry(p.frame_seq).or_insert(p);
-                }
+                self.poses.entry(p.frame_seq).or_insert(p);
+                within_limit(self.poses.len(), "recorded poses")?;
             }
             Some(Channel::RawCommand) => {
                 let c = raw::command_from_json(&json()?).map_err(|e| e.to_string())?;
-                if self.poses.contains_key(&c.source_frame_seq) {
-                    self.commands.entry(c.source_frame_seq).or_insert(c);
-                }
+                self.commands.entry(c.source_frame_seq).or_insert(c);
+                within_limit(self.commands.len(), "recorded commands")?;
             }
             _ => {
                 if let Some(frame) = self.pairer.take(channel, data, false)? {
                     self.frame_seqs.insert(frame.header.seq);
                     self.frame_count += 1;
+                    within_limit(self.frame_count, "recorded frames")?;
                 }
             }
         }
         Ok(())
     }
+
+    /// Poses of frames that were not recorded, and commands of frames without a pose,
+    /// are of no use: dropped.
+    fn keep_replayable(&mut self) {
+        let frames = &self.frame_seqs;
+        self.poses.retain(|seq, _| frames.contains(seq));
+        let poses = &self.poses;
+        self.commands.retain(|seq, _| poses.contains_key(seq));
+    }
+}
+
+/// The most frames (and poses, and commands) replay takes from one recording: 100 000,
+/// 55 minutes at 30 fps. What replay keeps per frame (under a kilobyte: its recorded and new
+/// pose and command, the comparison) is then bounded too (under 100 MB), whatever the file
+/// holds.
+pub const MAX_FRAMES: usize = 100_000;
+
+fn within_limit(count: usize, what: &str) -> Result<(), String> {
+    if count > MAX_FRAMES {
+        return Err(format!(
+            "more than {MAX_FRAMES} {what}: replay takes at most {MAX_FRAMES} frames (55 minutes at 30 fps)"
+        ));
+    }
+    Ok(())
 }
 
 /// Reads and checks `path`.
@@ -141,6 +165,7 @@ pub fn load(path: &Path) -> Result<Recorded, String> {
     let config_toml = scan.config_toml.take().ok_or_else(|| {
         format!("{name}: no `{META_CONFIG}` metadata: the recorded config is missing")
     })?;
+    scan.keep_replayable();
     check_replayable(path, &walked.channels, &scan)?;
     let get = |k: &str| identity.get(k).cloned().unwrap_or_default();
     Ok(Recorded {
@@ -178,7 +203,10 @@ fn check_replayable(path: &Path, channels: &[RecordedChannel], scan: &Scan) -> R
     }
     if !missing.is_empty() {
         let mut present: Vec<&str> = channels.iter().map(|c| c.topic.as_str()).collect();
-        present.truncate(12);
+        if present.len() > 12 {
+            present.truncate(12);
+            present.push("...");
+        }
         return Err(format!(
             "{name}: no messages on {}: replay needs them (the file has messages on {})",
             missing.join(", "),
@@ -201,4 +229,55 @@ fn check_replayable(path: &Path, channels: &[RecordedChannel], scan: &Scan) -> R
         ));
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::Arc;
+
+    /// Recorded poses beyond [`MAX_FRAMES`] are refused: what a file can make replay keep
+    /// is bounded, however many messages it holds.
+    #[test]
+    fn more_poses_than_replay_takes_are_refused() {
+        let channel = RecordedChannel {
+            topic: Channel::RawPose.topic().to_owned(),
+            schema_name: raw::RawSchema::pose().type_name.to_owned(),
+            schema_encoding: "jsonschema".into(),
+            schema_data: Arc::from(&b"{}"[..]),
+            message_encoding: "json".into(),
+        };
+        let mcap_channel = Arc::new(mcap::Channel {
+            id: 1,
+            topic: channel.topic.clone(),
+            schema: None,
+            message_encoding: "json".into(),
+            metadata: Default::default(),
+        });
+        let mut scan = Scan::default();
+        for seq in 0..=MAX_FRAMES as u64 {
+            let pose = PoseEstimate {
+                frame_seq: seq,
+                ..Default::default()
+            };
+            let data = raw::pose_estimate_json(&pose).to_string();
+            let message = mcap::Message {
+                channel: mcap_channel.clone(),
+                sequence: seq as u32,
+                log_time: seq,
+                publish_time: seq,
+                data: data.as_bytes().into(),
+            };
+            let result = scan.take(Item::Message {
+                channel: &channel,
+                message: &message,
+            });
+            if seq < MAX_FRAMES as u64 {
+                result.unwrap();
+            } else {
+                let e = result.unwrap_err();
+                assert!(e.contains("more than 100000 recorded poses"), "{e}");
+            }
+        }
+    }
 }
