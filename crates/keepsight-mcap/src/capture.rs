@@ -4,10 +4,16 @@
 //! periods when none does); a writer thread, fed through a bounded queue (bounded memory
 //! whatever the run length), encodes and writes them. Supervisor events and the services'
 //! log lines arrive through the same queue.
+//!
+//! A recording never stops the run: when a write fails (a full disk), the writer cuts the
+//! file after its last complete chunk and closes it ([`RecordingWriter::abandon`]), then
+//! drains the queue unwritten; the capture releases a waiting lockstep plant (a last
+//! `record/ack`, [`topics::RECORDER_RELEASED`]) and from then on only drains its
+//! subscriptions. The error is in the [`CaptureSummary`].
 
 use crate::encoder::{Encoder, Item};
 use crate::take::{self, FrameCounters, FrameLoss, FrameTaker};
-use crate::writer::{ChannelStats, RecordingWriter, WriteError};
+use crate::writer::{Abandoned, ChannelStats, RecordingWriter, WriteError};
 use crate::{Channel, logs};
 use crossbeam::channel::{Receiver, Sender, bounded};
 use keepsight_config::{Config, FrameStorage};
@@ -70,17 +76,29 @@ pub struct Capture {
     tx: Sender<Item>,
     stop: Arc<AtomicBool>,
     capture: Option<JoinHandle<()>>,
-    writer: Option<JoinHandle<Result<BTreeMap<Channel, ChannelStats>, WriteError>>>,
+    writer: Option<JoinHandle<WriterOutcome>>,
     counters: Arc<FrameCounters>,
+}
+
+/// What the writer thread ends with.
+struct WriterOutcome {
+    channels: BTreeMap<Channel, ChannelStats>,
+    write_error: Option<WriteError>,
+    abandoned: Option<Abandoned>,
 }
 
 /// How a recording ended.
 #[derive(Debug, Clone)]
 pub struct CaptureSummary {
-    /// Messages and bytes per channel.
+    /// Messages and bytes per channel (handed to the writer; after a write error, what
+    /// came before it, of which the file keeps every complete chunk).
     pub channels: BTreeMap<Channel, ChannelStats>,
     /// Frames the recording lacks (dropped or missing).
     pub loss: FrameLoss,
+    /// The write error that ended the recording early (`None`: it finished whole).
+    pub write_error: Option<WriteError>,
+    /// After a write error: how much the file kept and whether it could be closed.
+    pub abandoned: Option<Abandoned>,
 }
 
 impl CaptureSummary {
@@ -106,7 +124,15 @@ impl CaptureSummary {
             );
         }
         let messages: u64 = self.channels.values().map(|c| c.messages).sum();
-        tracing::info!(messages, "recording finished");
+        match (&self.write_error, self.abandoned) {
+            (None, _) => tracing::info!(messages, "recording finished"),
+            (Some(e), a) => tracing::error!(
+                error = %e,
+                kept_bytes = a.map(|a| a.kept_bytes),
+                closed = a.is_some_and(|a| a.closed),
+                "the recording ended early; the file ends after its last complete chunk"
+            ),
+        }
     }
 }
 
@@ -121,12 +147,16 @@ impl Capture {
         let jpeg = request.config.record.frames == FrameStorage::Jpeg;
         let mut writer = RecordingWriter::create(&request.path, &Channel::set(jpeg))?;
         crate::encoder::write_header(&mut writer, &request)?;
+        // The header is complete on disk before the run starts.
+        writer.close_chunk()?;
         let (tx, rx) = bounded::<Item>(QUEUE_ITEMS);
         let counters = Arc::new(FrameCounters::default());
+        let writer_failed = Arc::new(AtomicBool::new(false));
+        let failed = writer_failed.clone();
         let encoder = Encoder::new(&request.config, counters.clone());
         let writer_thread = std::thread::Builder::new()
             .name("mcap-writer".into())
-            .spawn(move || write_loop(writer, encoder, rx))
+            .spawn(move || write_loop(writer, encoder, rx, &failed))
             .map_err(|e| WriteError {
                 path: request.path.clone(),
                 reason: format!("cannot start the writer thread: {e}"),
@@ -135,6 +165,7 @@ impl Capture {
         let (ready_tx, ready_rx) = bounded(1);
         let capture_thread = {
             let (ns, tx, stop) = (ns.clone(), tx.clone(), stop.clone());
+            let failed = writer_failed.clone();
             let counters = counters.clone();
             let request = request.clone();
             let path = request.path.clone();
@@ -145,7 +176,7 @@ impl Capture {
                         &ns,
                         credentials,
                         &request,
-                        (&tx, &stop),
+                        (&tx, &stop, &failed),
                         &counters,
                         &ready_tx,
                     )
@@ -186,35 +217,57 @@ impl Capture {
     }
 
     /// Stops the capture (after draining what is queued in shared memory) and finishes the
-    /// file: summary, footer.
-    pub fn finish(mut self) -> Result<CaptureSummary, WriteError> {
-        self.finish_inner()
+    /// file: summary, footer. A recording that ended early on a write error is that error
+    /// ([`Self::end`] tells what was kept).
+    pub fn finish(self) -> Result<CaptureSummary, WriteError> {
+        let summary = self.end();
+        match &summary.write_error {
+            Some(e) => Err(e.clone()),
+            None => Ok(summary),
+        }
     }
 
-    fn finish_inner(&mut self) -> Result<CaptureSummary, WriteError> {
+    /// Stops the capture and finishes the file like [`Self::finish`]; the summary says
+    /// whether the recording ended early and why.
+    pub fn end(mut self) -> CaptureSummary {
+        self.end_inner()
+    }
+
+    fn end_inner(&mut self) -> CaptureSummary {
         self.stop.store(true, Ordering::SeqCst);
         if let Some(c) = self.capture.take() {
             let _ = c.join();
         }
         let loss = self.counters.loss();
         let _ = self.tx.send(Item::Finish { loss });
-        let channels = match self.writer.take() {
-            Some(w) => w.join().unwrap_or_else(|_| {
-                Err(WriteError {
+        let outcome = match self.writer.take() {
+            Some(w) => w.join().unwrap_or_else(|_| WriterOutcome {
+                channels: BTreeMap::new(),
+                write_error: Some(WriteError {
                     path: PathBuf::new(),
                     reason: "the writer thread panicked".into(),
-                })
-            })?,
-            None => BTreeMap::new(),
+                }),
+                abandoned: None,
+            }),
+            None => WriterOutcome {
+                channels: BTreeMap::new(),
+                write_error: None,
+                abandoned: None,
+            },
         };
-        Ok(CaptureSummary { channels, loss })
+        CaptureSummary {
+            channels: outcome.channels,
+            loss,
+            write_error: outcome.write_error,
+            abandoned: outcome.abandoned,
+        }
     }
 }
 
 impl Drop for Capture {
     fn drop(&mut self) {
         if self.writer.is_some()
-            && let Err(e) = self.finish_inner()
+            && let Some(e) = self.end_inner().write_error
         {
             tracing::error!(error = %e, "recording not finished");
         }
@@ -222,10 +275,11 @@ impl Drop for Capture {
 }
 
 fn write_loop(
-    mut writer: RecordingWriter,
+    writer: RecordingWriter,
     mut encoder: Encoder,
     rx: Receiver<Item>,
-) -> Result<BTreeMap<Channel, ChannelStats>, WriteError> {
+    failed: &AtomicBool,
+) -> WriterOutcome {
     // Below the run's processes and the capture thread: the writer uses the CPU they leave
     // (in lockstep the plant waits for it, see `take`; in realtime it must not delay
     // the loop).
@@ -237,14 +291,19 @@ fn write_loop(
             WRITER_NICE,
         );
     }
-    let mut failed: Option<WriteError> = None;
+    let mut writer = Some(writer);
+    let mut outcome = WriterOutcome {
+        channels: BTreeMap::new(),
+        write_error: None,
+        abandoned: None,
+    };
     loop {
         let item = match rx.recv_timeout(Duration::from_millis(200)) {
             Ok(Item::Finish { loss }) => {
-                if failed.is_none()
-                    && let Err(e) = encoder.write_end(&mut writer, loss)
+                if let Some(w) = writer.as_mut()
+                    && let Err(e) = encoder.write_end(w, loss)
                 {
-                    failed = Some(e);
+                    abandon(&mut writer, e, &mut outcome, failed);
                 }
                 break;
             }
@@ -252,22 +311,55 @@ fn write_loop(
             Ok(item) => Some(item),
             Err(crossbeam::channel::RecvTimeoutError::Timeout) => None,
         };
-        if failed.is_some() {
-            continue; // keep draining so the capture never blocks on a dead writer
-        }
+        let Some(w) = writer.as_mut() else {
+            // Keep draining so that the capture never blocks on a dead writer.
+            if let Some(item) = item {
+                encoder.discard(item);
+            }
+            continue;
+        };
         let result = match item {
-            Some(item) => encoder.write(&mut writer, item),
-            None => writer.flush_if_due(),
+            Some(item) => encoder.write(w, item),
+            None => w.flush_if_due(),
         };
         if let Err(e) = result {
-            tracing::error!(error = %e, "recording stopped: cannot write");
-            failed = Some(e);
+            abandon(&mut writer, e, &mut outcome, failed);
         }
     }
-    match failed {
-        Some(e) => Err(e),
-        None => writer.finish(),
+    // The last chunk first: a failure there still keeps every chunk before it.
+    if let Some(w) = writer.as_mut()
+        && let Err(e) = w.close_chunk()
+    {
+        abandon(&mut writer, e, &mut outcome, failed);
     }
+    if let Some(w) = writer {
+        match w.finish() {
+            Ok(channels) => outcome.channels = channels,
+            Err(e) => outcome.write_error = Some(e),
+        }
+    }
+    outcome
+}
+
+/// The recording cannot be written any more (`e`): cut and close the file after its last
+/// complete chunk and tell the capture (which releases the plant).
+fn abandon(
+    writer: &mut Option<RecordingWriter>,
+    e: WriteError,
+    outcome: &mut WriterOutcome,
+    failed: &AtomicBool,
+) {
+    tracing::error!(error = %e, "recording stopped: cannot write; the run goes on without it");
+    failed.store(true, Ordering::SeqCst);
+    if let Some(w) = writer.take() {
+        let (channels, left) = w.abandon();
+        outcome.channels = channels;
+        match left {
+            Ok(a) => outcome.abandoned = Some(a),
+            Err(close) => tracing::error!(error = %close, "the partial recording"),
+        }
+    }
+    outcome.write_error = Some(e);
 }
 
 /// How often a realtime capture wakes when no command comes (a dead or holding
@@ -285,7 +377,7 @@ fn capture_loop(
     ns: &RunNamespace,
     credentials: Credentials,
     request: &CaptureRequest,
-    (tx, stop): (&Sender<Item>, &AtomicBool),
+    (tx, stop, failed): (&Sender<Item>, &AtomicBool, &AtomicBool),
     counters: &Arc<FrameCounters>,
     ready: &Sender<Result<(), String>>,
 ) {
@@ -311,10 +403,13 @@ fn capture_loop(
         }
     };
     let every_n = u64::from(request.config.record.frame_every_n.max(1));
-    let mut taker = FrameTaker::new(acks, every_n, counters.clone(), (tx, stop));
+    let mut taker = FrameTaker::new(acks, every_n, counters.clone(), (tx, stop, failed));
     let mut tail = logs::LogTail::new(&request.log_dir);
+    // After a write error nothing is recorded any more (the samples are still drained).
     let send = |item: Item| {
-        let _ = tx.send(item);
+        if !failed.load(Ordering::Relaxed) {
+            let _ = tx.send(item);
+        }
     };
     let drain_small = || {
         let _ = states.drain(|s| send(Item::State(*s)));

@@ -288,6 +288,14 @@ impl Encoder {
         Ok(())
     }
 
+    /// Drops an item unwritten (the recording ended early on a write error): a frame leaves
+    /// the queue's count, so a capture waiting for room in the queue is not held.
+    pub fn discard(&self, item: Item) {
+        if let Item::Frame { .. } = item {
+            self.counters.queued.fetch_sub(1, Ordering::AcqRel);
+        }
+    }
+
     /// Writes the end record (the recording finished; frames dropped).
     pub fn write_end(
         &mut self,

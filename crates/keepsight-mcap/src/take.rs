@@ -12,6 +12,10 @@
 //!
 //! In both modes a frame sequence number skipped between two taken frames is counted
 //! (`frames_missing`): frames the camera overwrote before the capture read them.
+//!
+//! Once the writer has failed (a full disk), frames are no longer taken, only drained, and a
+//! lockstep capture releases the plant for good: one last ack of
+//! [`topics::RECORDER_RELEASED`].
 
 use crate::capture::QUEUE_FRAMES;
 use crate::encoder::Item;
@@ -98,16 +102,19 @@ pub struct FrameTaker<'a> {
     counters: Arc<FrameCounters>,
     tx: &'a Sender<Item>,
     stop: &'a AtomicBool,
+    /// The writer failed: the recording has ended.
+    failed: &'a AtomicBool,
+    released: bool,
 }
 
 impl<'a> FrameTaker<'a> {
     /// A taker; `acks` is the lockstep recorder's `record/ack` publisher (`None` in
-    /// realtime, where nothing waits).
+    /// realtime, where nothing waits); `failed` is set when the writer failed.
     pub fn new(
         acks: Option<Publisher<RecorderAck>>,
         every_n: u64,
         counters: Arc<FrameCounters>,
-        (tx, stop): (&'a Sender<Item>, &'a AtomicBool),
+        (tx, stop, failed): (&'a Sender<Item>, &'a AtomicBool, &'a AtomicBool),
     ) -> Self {
         FrameTaker {
             acks,
@@ -117,17 +124,42 @@ impl<'a> FrameTaker<'a> {
             counters,
             tx,
             stop,
+            failed,
+            released: false,
         }
+    }
+
+    /// The recording has ended early: drains `frames` without copying them, and releases
+    /// a lockstep plant for good, once.
+    fn release(&mut self, frames: &FrameSubscriber) -> Result<(), IpcError> {
+        frames.drain(|_| {})?;
+        if self.released {
+            return Ok(());
+        }
+        self.released = true;
+        if let Some(acks) = &self.acks {
+            acks.send(RecorderAck {
+                seq: self.ack_seq,
+                frame_seq: topics::RECORDER_RELEASED,
+            })?;
+            self.ack_seq += 1;
+            tracing::warn!("recording ended early: the plant no longer waits for the recorder");
+        }
+        Ok(())
     }
 
     /// Takes every frame queued in `frames`, then acks the newest (lockstep).
     pub fn take(&mut self, frames: &FrameSubscriber) -> Result<(), IpcError> {
+        if self.failed.load(Ordering::SeqCst) {
+            return self.release(frames);
+        }
         let lockstep = self.acks.is_some();
-        let (gaps, counters, tx, stop, every_n) = (
+        let (gaps, counters, tx, stop, failed, every_n) = (
             &mut self.gaps,
             &self.counters,
             self.tx,
             self.stop,
+            self.failed,
             self.every_n,
         );
         let taken = frames.drain(|frame| {
@@ -139,8 +171,12 @@ impl<'a> FrameTaker<'a> {
                 // The plant waits for our ack meanwhile; the writer always drains.
                 while counters.queued.load(Ordering::Acquire) >= QUEUE_FRAMES
                     && !stop.load(Ordering::SeqCst)
+                    && !failed.load(Ordering::SeqCst)
                 {
                     std::thread::sleep(QUEUE_FULL_POLL);
+                }
+                if failed.load(Ordering::SeqCst) {
+                    return;
                 }
             } else if counters.queued.load(Ordering::Acquire) >= QUEUE_FRAMES {
                 counters.dropped.fetch_add(1, Ordering::Relaxed);
@@ -162,6 +198,9 @@ impl<'a> FrameTaker<'a> {
         self.counters
             .missing
             .store(self.gaps.missing, Ordering::Relaxed);
+        if self.failed.load(Ordering::SeqCst) {
+            return self.release(frames);
+        }
         if taken > 0
             && let (Some(acks), Some(frame_seq)) = (&self.acks, self.gaps.last())
         {

@@ -249,6 +249,10 @@ pub const RECORDER_ACK: Topic<RecorderAck> =
 /// recorder's `camera/frame` queue, one less than it holds, so none is overwritten.
 pub const RECORDER_MAX_LAG_FRAMES: u64 = FRAME_QOS.subscriber_buffer as u64 - 2;
 
+/// `frame_seq` of the last [`RecorderAck`] of a recording that ended early (a write error):
+/// the plant no longer waits for that recorder.
+pub const RECORDER_RELEASED: u64 = u64::MAX;
+
 /// [`ControlStatus`]: controller → supervisor.
 pub const CONTROL_STATUS: Topic<ControlStatus> =
     Topic::new("control/status", SMALL_MESSAGE_QOS, PublisherPolicy::Shared);

@@ -52,13 +52,64 @@ impl FinalState {
     }
 }
 
+/// The outcome of a run (`summary.json` `verdict`, `sweep.csv` `verdict`). The mission is to
+/// reach the goal *with the landmark kept in view*, so reaching it is not enough.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Verdict {
+    /// The goal was reached and every LED stayed in the image from the first full view on
+    /// (`fov_violation_frames` = 0). The only verdict with exit code 0.
+    Converged,
+    /// The goal was reached, but in `fov_violation_frames` > 0 frames some LED was outside
+    /// the image: the landmark was lost on the way (exit code 1).
+    ReachedWithFovViolations,
+    /// The goal was not reached within the thresholds (exit code 1).
+    NotConverged,
+    /// The run was stopped by a signal (SIGINT, SIGTERM, SIGHUP) before it ended on its own
+    /// (exit code 128 + the signal).
+    Stopped,
+}
+
+impl Verdict {
+    /// The stable name in `summary.json` and `sweep.csv`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Verdict::Converged => "converged",
+            Verdict::ReachedWithFovViolations => "reached-with-fov-violations",
+            Verdict::NotConverged => "not-converged",
+            Verdict::Stopped => "stopped",
+        }
+    }
+
+    /// The verdict of a run that reached the goal (or not) with `fov_violation_frames`.
+    pub fn of(reached: bool, fov_violation_frames: u64) -> Self {
+        match (reached, fov_violation_frames) {
+            (false, _) => Verdict::NotConverged,
+            (true, 0) => Verdict::Converged,
+            (true, _) => Verdict::ReachedWithFovViolations,
+        }
+    }
+}
+
+impl std::fmt::Display for Verdict {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
 /// Metrics of one run; serializes to the `summary.json` fields of docs/design.md §6.1 (the runner
 /// adds `wall_time_s` and fault fields).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct RunMetrics {
-    /// The true final pose is within the [`ConvergenceThresholds`] and the controller
-    /// reported the goal reached (for `run`: or the robot stands there at rest).
+    /// The run's outcome: `converged` only when the goal was reached with the landmark kept
+    /// in view ([`Verdict`]).
+    pub verdict: Verdict,
+    /// `verdict == "converged"`: the goal was reached with no FOV-violation frame.
     pub converged: bool,
+    /// The true final pose is within the [`ConvergenceThresholds`] and the controller
+    /// reported the goal reached (for `run`: or the robot stands there at rest), whatever
+    /// happened to the landmark on the way.
+    pub reached: bool,
     /// The controller reported the goal reached (mode `done`).
     pub goal_reached: bool,
     /// Distance from the true final position to the goal position, metres.
@@ -98,14 +149,30 @@ pub fn evaluate(
     let final_state = rows.last().map(FinalState::of_row);
     let mut m = evaluate_final(rows, final_state.as_ref(), goal, goal_reached, thresholds);
     // Without a separate plant, "at rest" alone does not count (unchanged sweep semantics).
-    m.converged &= goal_reached;
+    m.set_reached(m.reached && goal_reached);
     m
 }
 
-/// Computes the metrics of `rows` against `goal`, with the final errors and `converged`
-/// taken from the plant's true `final_state` (not from the recorded rows, which may end
-/// earlier): converged when the final pose is within `thresholds` and the controller
-/// reported the goal reached or the robot is at rest there.
+impl RunMetrics {
+    /// Sets whether the goal was reached, and with it the verdict and `converged`.
+    pub fn set_reached(&mut self, reached: bool) {
+        self.reached = reached;
+        self.verdict = Verdict::of(reached, self.fov_violation_frames);
+        self.converged = self.verdict == Verdict::Converged;
+    }
+
+    /// The run was stopped by a signal: verdict `stopped`, not converged (`reached` keeps
+    /// where the robot stood).
+    pub fn mark_stopped(&mut self) {
+        self.verdict = Verdict::Stopped;
+        self.converged = false;
+    }
+}
+
+/// Computes the metrics of `rows` against `goal`, with the final errors and `reached` taken
+/// from the plant's true `final_state` (not from the recorded rows, which may end earlier):
+/// reached when the final pose is within `thresholds` and the controller reported the goal
+/// reached or the robot is at rest there; converged when reached with no FOV violation.
 pub fn evaluate_final(
     rows: &[TrajectoryRow],
     final_state: Option<&FinalState>,
@@ -142,8 +209,12 @@ pub fn evaluate_final(
             )
         });
     let settled = goal_reached || final_state.is_some_and(|f| f.at_rest);
+    let reached = settled && pos <= thresholds.position_m && head <= thresholds.heading_deg;
+    let verdict = Verdict::of(reached, fov_violation_frames);
     RunMetrics {
-        converged: settled && pos <= thresholds.position_m && head <= thresholds.heading_deg,
+        verdict,
+        converged: verdict == Verdict::Converged,
+        reached,
         goal_reached,
         final_position_error_m: pos,
         final_heading_error_deg: head,
@@ -214,12 +285,59 @@ mod tests {
         assert!((m.max_abs_phi_deg - 0.6f64.to_degrees()).abs() < 1e-9);
         assert_eq!(m.mode_sequence, vec![Search, DriveOut, Done]);
         assert_eq!(m.mode_switches, 2);
-        assert!(m.converged);
+        // At the goal, but the landmark left the image once on the way: not converged.
+        assert!(m.reached && !m.converged, "{m:?}");
+        assert_eq!(m.verdict, Verdict::ReachedWithFovViolations);
         assert!((m.path_length_m - 0.3).abs() < 1e-12);
         assert_eq!(m.frames, 4);
         let far = evaluate(&rows[..3], &goal, true, &th);
         assert!(!far.converged && (far.final_position_error_m - 0.3).abs() < 1e-12);
+        assert_eq!(far.verdict, Verdict::NotConverged);
         assert!(!evaluate(&rows, &goal, false, &th).converged);
+    }
+
+    #[test]
+    fn converged_means_reached_with_the_landmark_kept_in_view() {
+        use ControlMode::*;
+        let goal = Pose2 {
+            x_m: -1.2,
+            y_m: 0.0,
+            psi_rad: 0.0,
+        };
+        let th = ConvergenceThresholds {
+            position_m: 0.01,
+            heading_deg: 1.0,
+        };
+        let in_view = [
+            row(0.0, -2.0, 0.2, Search, true),
+            row(1.0, -1.2, 0.1, Done, true),
+        ];
+        let m = evaluate(&in_view, &goal, true, &th);
+        assert_eq!(
+            (m.verdict, m.converged, m.reached),
+            (Verdict::Converged, true, true)
+        );
+        assert_eq!(m.fov_violation_frames, 0);
+        let json = serde_json::to_value(&m).unwrap();
+        assert_eq!(json["verdict"], "converged");
+        assert_eq!(json["converged"], true);
+        // The same run with one frame out of view in the middle.
+        let mut lost = in_view.to_vec();
+        lost.insert(1, row(0.5, -1.5, 0.9, DriveOut, false));
+        let mut m = evaluate(&lost, &goal, true, &th);
+        assert_eq!(m.verdict, Verdict::ReachedWithFovViolations);
+        let json = serde_json::to_value(&m).unwrap();
+        assert_eq!(json["verdict"], "reached-with-fov-violations");
+        assert_eq!(
+            (
+                json["converged"].clone(),
+                json["fov_violation_frames"].clone()
+            ),
+            (false.into(), 1.into())
+        );
+        m.mark_stopped();
+        assert_eq!((m.verdict, m.converged), (Verdict::Stopped, false));
+        assert_eq!(Verdict::Stopped.to_string(), "stopped");
     }
 
     #[test]

@@ -2,6 +2,7 @@
 //! annulus, the visible half plane and the landmark (drawn with the shared primitives of
 //! [`keepsight_report::plot`]).
 
+use crate::metrics::Verdict;
 use crate::sweep::SweepRow;
 use keepsight_config::Config;
 use keepsight_report::plot::{PlotError, draw_legend, world_map};
@@ -12,8 +13,8 @@ const CONVERGED: RGBColor = RGBColor(0x1a, 0x9e, 0x3f);
 const CONVERGED_WITH_FOV_LOSS: RGBColor = RGBColor(0xe6, 0x9f, 0x00);
 const FAILED: RGBColor = RGBColor(0xd7, 0x19, 0x1c);
 
-/// Draws `sweep.svg`: one dot per start (green converged, amber converged but the landmark
-/// left the image, red not converged) with a tick showing its heading, the annulus
+/// Draws `sweep.svg`: one dot per start (green converged, amber reached the goal but the
+/// landmark left the image, red not converged) with a tick showing its heading, the annulus
 /// r_min..r_max, the line theta = theta*, the LED cone limits, the landmark and the goal.
 pub fn sweep_map(path: &Path, config: &Config, rows: &[SweepRow]) -> Result<(), PlotError> {
     let err = |e: &dyn std::fmt::Display| PlotError {
@@ -42,15 +43,15 @@ pub fn sweep_map(path: &Path, config: &Config, rows: &[SweepRow]) -> Result<(), 
             (CONVERGED, "converged", 0u8),
             (
                 CONVERGED_WITH_FOV_LOSS,
-                "converged, landmark left the image",
+                "reached, landmark left the image",
                 1,
             ),
             (FAILED, "not converged", 2),
         ] {
-            let class = |r: &SweepRow| match (r.metrics.converged, r.metrics.fov_violation_frames) {
-                (true, 0) => 0u8,
-                (true, _) => 1,
-                _ => 2,
+            let class = |r: &SweepRow| match r.metrics.verdict {
+                Verdict::Converged => 0u8,
+                Verdict::ReachedWithFovViolations => 1,
+                Verdict::NotConverged | Verdict::Stopped => 2,
             };
             let chosen: Vec<&SweepRow> = rows.iter().filter(|r| class(r) == pick).collect();
             chart

@@ -13,11 +13,12 @@ use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// `sweep.csv`'s header (docs/design.md §6.2).
-pub const SWEEP_HEADER: [&str; 10] = [
+pub const SWEEP_HEADER: [&str; 11] = [
     "x",
     "y",
     "psi_deg",
     "converged",
+    "verdict",
     "final_position_error_m",
     "final_heading_error_deg",
     "max_abs_phi_deg",
@@ -221,6 +222,7 @@ pub fn write_sweep_csv<W: Write>(out: W, rows: &[SweepRow]) -> csv::Result<()> {
             r.start.y.to_string(),
             r.start.psi_deg.to_string(),
             m.converged.to_string(),
+            m.verdict.name().to_owned(),
             m.final_position_error_m.to_string(),
             m.final_heading_error_deg.to_string(),
             m.max_abs_phi_deg.to_string(),
@@ -238,10 +240,13 @@ pub fn write_sweep_csv<W: Write>(out: W, rows: &[SweepRow]) -> csv::Result<()> {
 pub struct SweepSummary {
     /// Runs in the sweep.
     pub runs: usize,
-    /// Runs that converged.
+    /// Runs that converged: reached the goal with the landmark kept in view.
     pub converged: usize,
     /// converged / runs.
     pub converged_fraction: f64,
+    /// Runs that reached the goal although the landmark left the image on the way (not
+    /// counted in `converged`).
+    pub reached_with_fov_violations: usize,
     /// Largest final position error over all runs, metres.
     pub worst_final_position_error_m: f64,
     /// Largest final heading error over all runs, degrees.
@@ -272,10 +277,15 @@ impl SweepSummary {
             n => 0.5 * (paths[n / 2 - 1] + paths[n / 2]),
         };
         let converged = rows.iter().filter(|r| r.metrics.converged).count();
+        let reached_with_fov_violations = rows
+            .iter()
+            .filter(|r| r.metrics.verdict == crate::metrics::Verdict::ReachedWithFovViolations)
+            .count();
         SweepSummary {
             runs: rows.len(),
             converged,
             converged_fraction: converged as f64 / rows.len().max(1) as f64,
+            reached_with_fov_violations,
             worst_final_position_error_m: max(&|r| r.metrics.final_position_error_m),
             worst_final_heading_error_deg: max(&|r| r.metrics.final_heading_error_deg),
             worst_max_abs_phi_deg: max(&|r| r.metrics.max_abs_phi_deg),

@@ -147,7 +147,14 @@ fn lockstep(
             ),
             Wake::Data(Input::Acks) | Wake::PublisherDied(_) | Wake::Tick | Wake::Rehearse(_) => {}
         }
-        acks.drain(|a| gate.on_ack(a))?;
+        acks.drain(|a| {
+            if gate.on_ack(a) {
+                tracing::warn!(
+                    frame = plant.frame(),
+                    "the recorder ended its recording early; not waiting for it any more"
+                );
+            }
+        })?;
         if decided.is_some() && gate.allows(plant.frame() + 1, acks.publisher_count() > 0) {
             let cmd = decided.take().flatten();
             let state = plant.step(cmd.as_ref(), |_| {});

@@ -98,15 +98,16 @@ fn sweep_writes_csv_svg_and_summary() {
     let mut lines = csv.lines();
     assert_eq!(
         lines.next().unwrap(),
-        "x,y,psi_deg,converged,final_position_error_m,final_heading_error_deg,max_abs_phi_deg,fov_violation_frames,path_length_m,sim_time_s"
+        "x,y,psi_deg,converged,verdict,final_position_error_m,final_heading_error_deg,max_abs_phi_deg,fov_violation_frames,path_length_m,sim_time_s"
     );
     let rows: Vec<&str> = lines.collect();
     assert_eq!(rows.len(), 3);
     for row in &rows {
         let cols: Vec<&str> = row.split(',').collect();
-        assert_eq!(cols.len(), 10);
+        assert_eq!(cols.len(), 11);
         assert_eq!(cols[3], "true", "{row}");
-        assert_eq!(cols[7], "0", "{row}");
+        assert_eq!(cols[4], "converged", "{row}");
+        assert_eq!(cols[8], "0", "{row}");
     }
     assert!(rows[0].starts_with("-1.375,-2.382,60,"));
     let svg = std::fs::read_to_string(out_dir.join("sweep.svg")).unwrap();

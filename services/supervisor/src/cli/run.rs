@@ -1,10 +1,13 @@
 //! `keepsight run CONFIG [--out DIR] [--set KEY=TOML_VALUE]... [--fault SERVICE@SECONDS]...
 //! [--in-process]`: the scenario through all five processes (or, with `--in-process`, their
-//! steps in one process); exit 0 when the goal was reached, 1 when not, 2 on bad input,
-//! 128 + the signal when stopped by SIGHUP (129), SIGINT (130) or SIGTERM (143).
+//! steps in one process); exit 0 only when the goal was reached with the landmark kept in
+//! view (verdict `converged`), 1 otherwise (`reached-with-fov-violations`, `not-converged`,
+//! an output or the recording not written whole), 2 on bad input, 128 + the signal when
+//! stopped by SIGHUP (129), SIGINT (130) or SIGTERM (143).
 
 use super::CliError;
 use clap::Args;
+use keepsight::metrics::Verdict;
 use keepsight::run::{RunError, RunRequest, fault::parse_fault};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -95,14 +98,18 @@ pub fn run(args: &RunArgs) -> Result<ExitCode, CliError> {
         Err(e) => return Err(CliError::Failed(anyhow::Error::new(e))),
     };
     let m = &summary.metrics;
+    let recording_note = summary
+        .recording
+        .as_ref()
+        .and_then(|r| r.error.as_ref())
+        .map_or(String::new(), |e| {
+            format!("; recording ended early (write-error): {e}")
+        });
+    let recording_note = recording_note + &network_note(&summary.network_samples_rejected);
     outln!(
         "{}: {} after {:.2} s scenario time ({:.2} s wall, {} frames); final position error {:.4} m, heading error {:.3} deg, max |phi| {:.2} deg, {} FOV-violation frames{}; {} {}",
         config.scenario.name,
-        if m.converged {
-            "converged"
-        } else {
-            "NOT converged"
-        },
+        one_line_verdict(m),
         m.sim_time_s,
         summary.wall_time_s,
         m.frames,
@@ -110,7 +117,7 @@ pub fn run(args: &RunArgs) -> Result<ExitCode, CliError> {
         m.final_heading_error_deg,
         m.max_abs_phi_deg,
         m.fov_violation_frames,
-        network_note(&summary.network_samples_rejected),
+        recording_note,
         if failed.is_empty() {
             "wrote"
         } else {
@@ -125,17 +132,37 @@ pub fn run(args: &RunArgs) -> Result<ExitCode, CliError> {
         }
         return Ok(ExitCode::from(1));
     }
+    // A recording that ended early is an output that could not be written whole: exit 1,
+    // whatever the verdict (summary.json keeps the robot's own verdict).
+    if let Some(e) = summary.recording.as_ref().and_then(|r| r.error.as_ref()) {
+        errln!(
+            "keepsight: {e} (the recording ended early; the file is closed after its last complete chunk)"
+        );
+        return Ok(ExitCode::from(1));
+    }
     // Stopped by SIGINT/SIGTERM/SIGHUP: the outputs are written; exit 128 + the signal.
     if summary.stop_reason == keepsight::run::StopReason::Interrupted.name()
         && let Some(sig) = keepsight_ipc::signals::stop_signal()
     {
         return Ok(ExitCode::from(keepsight_ipc::signals::exit_code_for(sig)));
     }
-    Ok(if m.converged {
+    // Exit 0 only for "converged": the goal reached with the landmark kept in view.
+    Ok(if m.verdict == Verdict::Converged {
         ExitCode::SUCCESS
     } else {
         ExitCode::from(1)
     })
+}
+
+/// The verdict as the one-line summary says it (the same words as report.md).
+fn one_line_verdict(m: &keepsight::metrics::RunMetrics) -> String {
+    let words = keepsight::run::report::verdict_sentence(m).replace("**", "");
+    match m.verdict {
+        Verdict::Converged => format!("converged ({words})"),
+        Verdict::ReachedWithFovViolations => format!("NOT converged: {words}"),
+        Verdict::NotConverged => "NOT converged".into(),
+        Verdict::Stopped => "stopped (not converged)".into(),
+    }
 }
 
 /// The one-line summary's mention of samples the link rejected from the network (empty

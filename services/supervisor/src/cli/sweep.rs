@@ -77,11 +77,12 @@ pub fn run(args: &SweepArgs) -> Result<ExitCode, CliError> {
     let failed = write_sweep_dir(&args.out, &config, &rows, &summary)?;
     let [json_path, csv_path, svg_path] = SWEEP_FILES.map(|f| args.out.join(f));
     outln!(
-        "{} runs: {} converged ({:.1}%); worst final error {:.4} m / {:.3} deg; worst |phi| {:.2} deg; \
+        "{} runs: {} converged ({:.1}%), {} reached the goal with FOV violations; worst final error {:.4} m / {:.3} deg; worst |phi| {:.2} deg; \
          FOV violations {} frames ({} plant steps); median path {:.2} m; wall {:.2} s",
         summary.runs,
         summary.converged,
         100.0 * summary.converged_fraction,
+        summary.reached_with_fov_violations,
         summary.worst_final_position_error_m,
         summary.worst_final_heading_error_deg,
         summary.worst_max_abs_phi_deg,

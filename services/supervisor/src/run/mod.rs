@@ -370,7 +370,7 @@ fn supervise(
         taps.drain(tap, &mut recorder, missed_frames.as_mut(), |_, _| {});
     }
     taps.note_rejected(&mut recorder);
-    recording::finish(recording, stop, config);
+    let recording = recording::finish(recording, stop, config, request.record.as_ref());
     let network_rejected = keepsight_runtime::network_rejections::read_rejections(ns);
     if !network_rejected.is_empty() {
         tracing::warn!(
@@ -407,6 +407,7 @@ fn supervise(
     );
     summary.tuning = tuning;
     summary.network_samples_rejected = network_rejected;
+    summary.recording = recording;
     summary.page_faults = keepsight_runtime::os_tuning::read_faults(ns);
     summary.memory = hooks.memory();
     summary.live = live;

@@ -1,7 +1,7 @@
 //! The run directory: `trajectory.csv`, `summary.json`, `report.md`, `trajectory.svg` and
 //! `errors.svg` (docs/design.md §6.1), and `latency.csv` (per frame, realtime).
 
-use crate::metrics::RunMetrics;
+use crate::metrics::{RunMetrics, Verdict};
 use crate::output::{OutputError, RUN_FILES, write_atomic, write_bytes_atomic};
 use crate::run::StopReason;
 use crate::run::figures;
@@ -102,6 +102,9 @@ pub struct Summary {
     /// Runs with a motor driver: its link outages and odometry drift (absent otherwise).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub drive: Option<crate::run::drive_report::DriveReport>,
+    /// Runs with `--record`: how the recording ended (absent otherwise).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub recording: Option<crate::run::recording::RecordingReport>,
 }
 
 /// Latency tuning a run applied: `None` where not requested or not permitted.
@@ -131,6 +134,10 @@ impl Summary {
         cpu_percent_by_service: BTreeMap<String, f64>,
         recorder: &Recorder,
     ) -> Self {
+        let mut metrics = metrics;
+        if stop == StopReason::Interrupted {
+            metrics.mark_stopped();
+        }
         let max_stop_latency_ms = faults
             .iter()
             .filter_map(|f| f.stop_latency_ms)
@@ -169,6 +176,7 @@ impl Summary {
             live: None,
             topic_deadline_misses: recorder.deadline_misses.clone(),
             drive: recorder.drive_report(),
+            recording: None,
         }
     }
 }
@@ -211,21 +219,48 @@ pub fn write_run_dir(
     failed
 }
 
+/// What the robot did, in words, for report.md and the one-line summary: the verdict and
+/// the FOV-violation frames always agree.
+pub fn verdict_sentence(m: &RunMetrics) -> String {
+    match m.verdict {
+        Verdict::Converged => "converged with the landmark in view on every frame".into(),
+        Verdict::ReachedWithFovViolations => format!(
+            "reached the goal but did **not** keep the landmark in view ({} FOV-violation frames)",
+            m.fov_violation_frames
+        ),
+        Verdict::NotConverged => "did **not** converge".into(),
+        Verdict::Stopped => "was stopped before the run ended".into(),
+    }
+}
+
 fn report_md(config: &Config, s: &Summary) -> String {
     let m = &s.metrics;
     let mut md = String::new();
     let _ = writeln!(md, "# keepsight run: {}\n", config.scenario.name);
-    let verdict = if m.converged {
-        "converged"
-    } else {
-        "did **not** converge"
-    };
     let _ = writeln!(
         md,
-        "The robot {verdict} ({}; {} law, {} estimator, {} timing) after {:.2} s of scenario time \
-         ({:.2} s wall, {} frames).\n",
-        s.stop_reason, s.law, s.estimator, s.timing, m.sim_time_s, s.wall_time_s, m.frames
+        "Verdict: **{}**. The robot {} ({}; {} law, {} estimator, {} timing) after {:.2} s of \
+         scenario time ({:.2} s wall, {} frames).\n",
+        m.verdict,
+        verdict_sentence(m),
+        s.stop_reason,
+        s.law,
+        s.estimator,
+        s.timing,
+        m.sim_time_s,
+        s.wall_time_s,
+        m.frames
     );
+    if let Some(r) = s.recording.as_ref().filter(|r| !r.complete) {
+        let _ = writeln!(
+            md,
+            "The recording `{}` ended early ({}): {}. The file is closed after its last \
+             complete chunk.\n",
+            r.file.display(),
+            r.end_reason,
+            r.error.as_deref().unwrap_or("unknown reason")
+        );
+    }
     let _ = writeln!(md, "| metric | value |\n|---|---|");
     for (k, v) in [
         (
