@@ -27,9 +27,9 @@ pub enum RunError {
         line: String,
     },
     /// The IPC base directory cannot be used (`KEEPSIGHT_IPC_DIR` too long, another user's,
-    /// not private): exit code 2.
-    #[error("{}", keepsight_ipc::IPC_BASE_ENV)]
-    IpcBase(#[source] IpcError),
+    /// not private): exit code 2. Its message names where the path comes from.
+    #[error(transparent)]
+    IpcBase(IpcError),
     /// `--out` cannot be used (foreign, or not writable): exit code 2 for a refused
     /// directory, 1 for one that cannot be written.
     #[error(transparent)]
