@@ -93,6 +93,10 @@ fn a_foxglove_client_receives_the_image_and_a_pose_live() {
         let Message::Binary(b) = ws.read().unwrap() else {
             continue;
         };
+        // The server also sends time messages (opcode 2, it has the `time` capability).
+        if b[0] == 2 {
+            continue;
+        }
         // MessageData: opcode 1, subscription id (u32 LE), log time (u64 LE), payload.
         assert_eq!(b[0], 1);
         let sub_id = u32::from_le_bytes(b[1..5].try_into().unwrap());

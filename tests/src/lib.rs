@@ -4,6 +4,8 @@
 use std::path::PathBuf;
 use std::process::{Command, Output};
 
+pub mod live_clients;
+
 /// The workspace root.
 pub fn workspace() -> PathBuf {
     keepsight_test_support::workspace()

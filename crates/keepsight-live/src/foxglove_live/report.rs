@@ -71,7 +71,7 @@ impl LiveStats {
     }
 
     /// The counters now, for the report.
-    pub fn report(&self, server: ServerFacts, client_error_lines_logged: u64) -> LiveReport {
+    pub fn report(&self, server: ServerFacts, client_log_lines: u64) -> LiveReport {
         let get = |c: &AtomicU64| c.load(Ordering::Relaxed);
         let messages_dropped = [
             DropReason::QueueFull,
@@ -92,7 +92,7 @@ impl LiveStats {
             clients_disconnected_slow: get(&self.clients_disconnected_slow),
             clients_disconnected_invalid: get(&self.clients_disconnected_invalid),
             client_errors: get(&self.client_errors),
-            client_error_lines_logged,
+            client_log_lines,
             messages_sent: get(&self.messages_sent),
             messages_dropped,
         }
@@ -135,8 +135,9 @@ pub struct LiveReport {
     pub clients_disconnected_invalid: u64,
     /// Invalid or unsupported messages from clients.
     pub client_errors: u64,
-    /// Log lines written about clients (the rest were counted, not logged).
-    pub client_error_lines_logged: u64,
+    /// Log lines written about clients, errors or not (at most 5 per 30 s and a line
+    /// counting the rest: every event is counted here, not every one is logged).
+    pub client_log_lines: u64,
     /// Messages sent to clients.
     pub messages_sent: u64,
     /// Messages not sent, per reason: `queue_full`, `slow_client`, `invalid_client`.

@@ -67,7 +67,7 @@ pub async fn serve(
             _ = stop.wait_for(|s| *s) => Ending::Stopped,
         },
     };
-    finish(&mut tx, ending, queue, shared, peer).await;
+    finish((&mut tx, &mut rx), ending, queue, shared, peer).await;
 }
 
 async fn read_loop(
@@ -186,7 +186,7 @@ async fn write_loop(tx: &mut SplitSink<Ws, Message>, queue: &ClientQueue, shared
 }
 
 async fn finish(
-    tx: &mut SplitSink<Ws, Message>,
+    (tx, rx): (&mut SplitSink<Ws, Message>, &mut SplitStream<Ws>),
     ending: Ending,
     queue: &ClientQueue,
     shared: &Shared,
@@ -223,7 +223,19 @@ async fn finish(
         code,
         reason: reason.into(),
     }));
-    let _ = timeout(CLOSE_TIMEOUT, tx.send(close)).await;
+    // The close handshake: the client's answer is awaited (what it still sends is read and
+    // ignored), so the connection does not end with unread data and a reset that could cost
+    // the client the close frame.
+    let _ = timeout(CLOSE_TIMEOUT, async {
+        if tx.send(close).await.is_ok() {
+            while let Some(Ok(m)) = rx.next().await {
+                if m.is_close() {
+                    break;
+                }
+            }
+        }
+    })
+    .await;
 }
 
 #[cfg(test)]
