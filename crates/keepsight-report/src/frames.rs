@@ -3,7 +3,10 @@
 //! poses the estimator published with that schedule tells how many frames the camera did
 //! not capture, and why when it is known (late: the camera ran behind its schedule, e.g.
 //! starved of CPU or stopped; restart: the camera was down between two of its processes).
+//! The same stamps give the camera's own clock ([`CaptureTiming`]): when the frames were
+//! captured and how regularly.
 
+use crate::stats::{NsHistogram, Stats};
 use serde::Serialize;
 
 /// What `summary.json` reports as `frames_missed`.
@@ -28,12 +31,35 @@ struct Incarnation {
     last: (u64, u64),
 }
 
+/// What `summary.json` reports as `capture` (realtime): the capture stamps of the frames
+/// seen downstream, on the camera's clock (CLOCK_MONOTONIC; a live camera stamps a frame
+/// when it reaches keepsight).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct CaptureTiming {
+    /// `camera.backend`.
+    pub backend: &'static str,
+    /// Frames seen downstream (the estimator turned them into poses).
+    pub frames_seen: u64,
+    /// Capture stamp of the first of them, CLOCK_MONOTONIC ns.
+    pub first_capture_ns: u64,
+    /// Capture stamp of the last of them, CLOCK_MONOTONIC ns.
+    pub last_capture_ns: u64,
+    /// The camera's rate: 1 / the mean time between consecutive frames, frames per second.
+    pub rate_fps: Option<f64>,
+    /// Time between the captures of consecutive frames (seq and seq + 1 of one camera
+    /// process), ms.
+    pub interval_ms: Option<Stats>,
+}
+
 /// Counts missed frames from `(frame_seq, capture_time_ns)` of the frames seen downstream.
 #[derive(Debug, Clone)]
 pub struct FrameSchedule {
     period_ns: f64,
     current: Option<Incarnation>,
     closed: MissedFrames,
+    /// Capture stamps of the first and last frame seen, and how many.
+    seen: Option<(u64, u64, u64)>,
+    intervals: NsHistogram,
 }
 
 impl FrameSchedule {
@@ -43,6 +69,8 @@ impl FrameSchedule {
             period_ns: period_ns.max(1) as f64,
             current: None,
             closed: MissedFrames::default(),
+            seen: None,
+            intervals: NsHistogram::default(),
         }
     }
 
@@ -68,6 +96,7 @@ impl FrameSchedule {
     /// Notes a frame the estimator turned into a pose. A sequence number that goes back
     /// starts a new camera process (a restart).
     pub fn observe(&mut self, frame_seq: u64, capture_time_ns: u64) {
+        self.note_capture(frame_seq, capture_time_ns);
         match &mut self.current {
             None => {
                 self.current = Some(Incarnation {
@@ -93,6 +122,35 @@ impl FrameSchedule {
             // A repeat or reordering within one process: nothing new.
             Some(_) => {}
         }
+    }
+
+    /// Records the stamp of a frame, and the interval from the one before it.
+    fn note_capture(&mut self, frame_seq: u64, capture_time_ns: u64) {
+        if let Some(inc) = &self.current
+            && frame_seq == inc.last.0 + 1
+            && capture_time_ns >= inc.last.1
+        {
+            self.intervals.record_between(inc.last.1, capture_time_ns);
+        }
+        let (first, last, n) = self.seen.unwrap_or((capture_time_ns, capture_time_ns, 0));
+        self.seen = Some((first.min(capture_time_ns), last.max(capture_time_ns), n + 1));
+    }
+
+    /// The capture stamps seen so far, for a camera of `backend`; `None` before any.
+    pub fn capture_timing(&self, backend: &'static str) -> Option<CaptureTiming> {
+        let (first, last, n) = self.seen?;
+        let interval = self.intervals.stats();
+        Some(CaptureTiming {
+            backend,
+            frames_seen: n,
+            first_capture_ns: first,
+            last_capture_ns: last,
+            rate_fps: interval
+                .and_then(|s| s.mean)
+                .filter(|m| *m > 0.0)
+                .map(|m| 1e9 / m),
+            interval_ms: interval.map(|s| s.scaled(1e-6)),
+        })
     }
 
     /// The count so far.
@@ -151,6 +209,27 @@ mod tests {
         assert_eq!(m.captured, 1800);
         assert!((210..=220).contains(&m.late), "{m:?}");
         assert_eq!(m.camera_restart, 0);
+    }
+
+    #[test]
+    fn capture_timing_measures_the_cameras_own_clock() {
+        let mut s = FrameSchedule::new(P);
+        assert_eq!(s.capture_timing("gstreamer"), None);
+        // A camera at 4 ms (250 fps, not the configured 200), every other frame seen, then
+        // seq 10 to 20 all seen; a restart's first frame adds no interval.
+        for k in (0..10u64).step_by(2).chain(10..=20) {
+            s.observe(k, 1_000 + k * 4_000_000);
+        }
+        s.observe(0, 1_000 + 30 * 4_000_000);
+        let t = s.capture_timing("gstreamer").unwrap();
+        assert_eq!(t.backend, "gstreamer");
+        assert_eq!(t.frames_seen, 5 + 11 + 1);
+        assert_eq!(t.first_capture_ns, 1_000);
+        assert_eq!(t.last_capture_ns, 1_000 + 120_000_000);
+        let interval = t.interval_ms.unwrap();
+        assert_eq!(interval.count, 10);
+        assert!((interval.p50 - 4.0).abs() < 0.01, "{interval:?}");
+        assert!((t.rate_fps.unwrap() - 250.0).abs() < 0.5, "{t:?}");
     }
 
     #[test]

@@ -412,6 +412,9 @@ fn supervise(
     summary.memory = hooks.memory();
     summary.live = live;
     summary.frames_missed = missed_frames.as_ref().map(frames::FrameSchedule::missed);
+    summary.capture = missed_frames
+        .as_ref()
+        .and_then(|s| s.capture_timing(config.camera.backend.name()));
     if let Some(m) = summary.frames_missed.filter(|m| m.total > 0) {
         tracing::warn!(
             missed = m.total,

@@ -78,6 +78,9 @@ pub struct Summary {
     /// Realtime runs: frames due on the camera's schedule that were not captured, and why
     /// (`null` in lockstep, where every frame is rendered on demand).
     pub frames_missed: Option<crate::run::frames::MissedFrames>,
+    /// Realtime runs: when the camera captured the frames seen downstream and how regularly
+    /// (its own clock, e.g. a live camera's), `null` in lockstep or before any frame.
+    pub capture: Option<crate::run::frames::CaptureTiming>,
     /// Samples dropped per topic because they did not carry the run's token (a process
     /// outside the run published into it); empty when there were none.
     pub foreign_samples_rejected: BTreeMap<String, u64>,
@@ -167,6 +170,7 @@ impl Summary {
             cpu_percent_by_service,
             tuning: AppliedTuning::default(),
             frames_missed: None,
+            capture: None,
             gaps: recorder.gaps,
             foreign_samples_rejected: recorder.foreign_samples_rejected.clone(),
             network_samples_rejected: BTreeMap::new(),
