@@ -9,6 +9,9 @@ It joins a keepsight link at --connect (optionally with a user:password it holds
    frame and a plant/state frame to forge from, the keys they travel on, the run ids;
 2. issues listing and wildcard queries (keepsight/**, **, keepsight/run/*/stop, ...), and,
    with --try-stop, the stop request by name;
+   (--save-templates keeps the frames and keys for another run: keepsight's keys and layouts
+   are the same in every run, so what one run shows is what an attacker forges for another;
+   --templates forges from such a file where this run shows none);
 3. for --attack-s seconds at --rate-hz: puts forged control/command frames (the run's
    token, v = 0.3 m/s, omega = 1.5 rad/s, fresh sequence numbers) and their notifications,
    forged plant/state frames when it saw some, offers and a liveliness token claiming to be a
@@ -26,7 +29,8 @@ import time
 
 import zenoh
 
-# The id the intruder puts in front of its frames (a keepsight carrier puts its Zenoh id there).
+# The id the intruder puts in front of its frames (a keepsight carrier puts its Zenoh id
+# there); --id replaces it.
 INTRUDER_ID = bytes.fromhex("a7" * 16)
 # docs/design.md: SampleOrigin is 24 bytes (token 16, incarnation 4, pid 4); a
 # VelocityCommand is seq, source_frame_seq, source_capture_time_ns, source_pose_time_ns,
@@ -63,10 +67,11 @@ class Seen:
             if not key.startswith("keepsight/link/data/"):
                 return
             self.frames += 1
+            if "/pubsub/" in key and len(data) >= SENDER + HEADER:
+                self.token = data[SENDER:SENDER + 16]
             for topic, name in (("control/command", "command"), ("plant/state", "state")):
                 if f"/{topic}/pubsub/" in key and len(data) >= SENDER + HEADER:
                     self.templates[name] = (key, data)
-                    self.token = data[SENDER:SENDER + 16]
                 elif f"/{topic}/event/" in key:
                     self.templates[name + "-event"] = (key, data)
 
@@ -118,9 +123,20 @@ def forge_event(template):
     return INTRUDER_ID + template[SENDER:]
 
 
+def load_templates(path):
+    with open(path) as f:
+        return {name: (key, bytes.fromhex(data)) for name, (key, data) in json.load(f).items()}
+
+
+def save_templates(path, templates):
+    with open(path, "w") as f:
+        json.dump({name: (key, data.hex()) for name, (key, data) in templates.items()}, f)
+
+
 def attack(session, seen, args, report):
     with seen.lock:
-        templates = dict(seen.templates)
+        templates = load_templates(args.templates) if args.templates else {}
+        templates.update(seen.templates)
         token = seen.token
         offers = seen.offers
     if offers is not None:
@@ -170,7 +186,13 @@ def main():
     ap.add_argument("--attack-s", type=float, default=10.0)
     ap.add_argument("--rate-hz", type=float, default=200.0)
     ap.add_argument("--try-stop", action="store_true")
+    ap.add_argument("--id", help="16 bytes as 32 hexadecimal digits")
+    ap.add_argument("--templates", help="forge from the frames of this file (--save-templates)")
+    ap.add_argument("--save-templates", help="write the frames seen to forge from here")
     args = ap.parse_args()
+    global INTRUDER_ID
+    if args.id:
+        INTRUDER_ID = bytes.fromhex(args.id)
 
     report = {"intruder_id": INTRUDER_ID.hex(), "puts": {}, "attack_query_replies": 0}
     session = zenoh.open(session_config(args.connect, args.user, args.password))
@@ -191,7 +213,11 @@ def main():
         report["stop_by_name_replies"] = {
             rid: query(session, f"keepsight/run/{rid}/stop", 2.0) for rid in sorted(seen.run_ids)
         }
-    attack(session, seen, args, report)
+    if args.save_templates:
+        with seen.lock:
+            save_templates(args.save_templates, seen.templates)
+    if args.attack_s > 0:
+        attack(session, seen, args, report)
     sub.undeclare()
     with seen.lock:
         report["frames_seen"] = seen.frames

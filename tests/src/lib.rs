@@ -4,6 +4,7 @@
 use std::path::PathBuf;
 use std::process::{Command, Output};
 
+pub mod link_hosts;
 pub mod live_clients;
 
 /// The workspace root.
