@@ -115,14 +115,7 @@ impl RecordingFile {
             path: path.to_owned(),
             reason,
         };
-        let mut file = File::open(path).map_err(|e| error(format!("cannot read: {e}")))?;
-        let meta = file
-            .metadata()
-            .map_err(|e| error(format!("cannot read: {e}")))?;
-        if !meta.is_file() {
-            return Err(error("not a regular file".into()));
-        }
-        let len_bytes = meta.len();
+        let (mut file, len_bytes) = open_regular(path).map_err(error)?;
         let magic_len = stream::MAGIC.len() as u64;
         let mut magic = [0u8; 8];
         let starts = len_bytes >= magic_len && file.read_exact(&mut magic).is_ok();
@@ -176,7 +169,7 @@ impl RecordingFile {
         &self,
         mut f: impl FnMut(Item<'_>) -> Result<(), String>,
     ) -> Result<Walked, ReadError> {
-        let file = File::open(&self.path).map_err(|e| self.error(format!("cannot read: {e}")))?;
+        let (file, _) = open_regular(&self.path).map_err(|e| self.error(e))?;
         let mut linker = Linker::default();
         let end = stream::walk(file, self.len_bytes, self.complete, &mut |pos, record| {
             linker.take(pos, record, &mut f)
@@ -255,6 +248,23 @@ impl RecordingFile {
         })?;
         Ok(out)
     }
+}
+
+/// Opens `path` for reading if it is a regular file; returns it and its length. Opened
+/// non-blocking, so a FIFO put in its place is refused instead of waiting for a writer
+/// (reads of a regular file do not block either way).
+fn open_regular(path: &Path) -> Result<(File, u64), String> {
+    use std::os::unix::fs::OpenOptionsExt;
+    let file = std::fs::OpenOptions::new()
+        .read(true)
+        .custom_flags(libc::O_NONBLOCK)
+        .open(path)
+        .map_err(|e| format!("cannot read: {e}"))?;
+    let meta = file.metadata().map_err(|e| format!("cannot read: {e}"))?;
+    if !meta.is_file() {
+        return Err("not a regular file".into());
+    }
+    Ok((file, meta.len()))
 }
 
 /// Links messages to their channels and schemas as the records come, within

@@ -263,10 +263,15 @@ fn record_lengths_are_checked_against_the_limit_and_the_file() {
     );
 }
 
+/// A device, a directory and a FIFO (which a plain open would wait on for a writer).
 #[test]
 fn only_a_regular_file_is_read() {
     let dir = tempfile::tempdir().unwrap();
-    for path in [Path::new("/dev/zero"), dir.path()] {
+    let fifo = dir.path().join("fifo.mcap");
+    let c_path = std::ffi::CString::new(fifo.to_str().unwrap()).unwrap();
+    // SAFETY: a valid NUL-terminated path.
+    assert_eq!(unsafe { libc::mkfifo(c_path.as_ptr(), 0o600) }, 0);
+    for path in [Path::new("/dev/zero"), dir.path(), &fifo] {
         let e = RecordingFile::open(path).err().unwrap().to_string();
         assert!(e.contains("not a regular file"), "{e}");
     }
