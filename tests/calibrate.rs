@@ -315,6 +315,7 @@ fn an_image_announcing_too_many_pixels_is_refused_before_it_is_decoded() {
         "--square-mm",
         "30",
     ]));
+    eprintln!("refused with a peak RSS of {peak_kib} KiB");
     assert_eq!(code, Some(2), "{err}");
     assert_eq!(err.lines().count(), 1, "{err}");
     assert!(
