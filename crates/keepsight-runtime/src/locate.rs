@@ -37,8 +37,9 @@ pub fn build_hint_for(exe: &Path) -> String {
     match cargo_profile_of(exe) {
         Some(profile) => format!("build it with `{}`", build_command(&profile)),
         None => format!(
-            "it belongs with {} (reinstall the keepsight package, or put the workspace's \
-             binaries on PATH)",
+            "it belongs with {} (reinstall the keepsight package; the test and bench tools, \
+             keepsight-bench and keepsight-ipc-probe among them, come with keepsight-tools; \
+             or put the workspace's binaries on PATH)",
             exe.display()
         ),
     }
@@ -95,7 +96,10 @@ mod tests {
     fn a_release_or_custom_profile_binary_is_told_its_own_profile() {
         let tmp = target_dir();
         let hint = build_hint_for(&tmp.path().join("target/release/keepsight"));
-        assert_eq!(hint, "build it with `cargo build --release --workspace --bins`");
+        assert_eq!(
+            hint,
+            "build it with `cargo build --release --workspace --bins`"
+        );
         let hint = build_hint_for(&tmp.path().join("target/x86_64-unknown-linux-gnu/bench/k"));
         assert_eq!(
             hint,
@@ -107,6 +111,7 @@ mod tests {
     fn an_installed_binary_is_told_to_reinstall() {
         let hint = build_hint_for(Path::new("/usr/bin/keepsight"));
         assert!(hint.contains("reinstall"), "{hint}");
+        assert!(hint.contains("keepsight-tools"), "{hint}");
         assert!(!hint.contains("cargo"), "{hint}");
     }
 }

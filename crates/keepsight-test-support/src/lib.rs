@@ -207,7 +207,8 @@ mod tests {
         assert!(exe.starts_with(&layout.bin_dir));
     }
 
-    /// No test takes a binary from cargo's `CARGO_BIN_EXE_<name>`: cargo builds only the
+    /// No test takes a binary from the path cargo gives at compile time (the `CARGO_BIN_EXE`
+    /// variables, followed by `_` and the binary's name): cargo builds only the
     /// test's own package's binaries for it, and `keepsight` hands subcommands to binaries of
     /// other packages (`keepsight-media`, `keepsight-bench`, the services), so such a test
     /// passes after a full build and fails on a fresh clone. Every test gets its binaries

@@ -46,15 +46,21 @@ pub fn ensure_venv(dir: &Path) -> Result<PathBuf, String> {
         .map_err(|e| format!("cannot lock {}: {e}", lock_path.display()))?;
     let python = dir.join("bin/python");
     let stamp = dir.join(".keepsight-requirements");
-    if python.is_file() && std::fs::read_to_string(&stamp).ok().as_deref() == Some(&requirements)
-    {
+    if python.is_file() && std::fs::read_to_string(&stamp).ok().as_deref() == Some(&requirements) {
         return Ok(python);
     }
     if !python.is_file() {
         run(Command::new("python3").args(["-m", "venv"]).arg(dir))?;
     }
     run(Command::new(&python)
-        .args(["-m", "pip", "install", "--quiet", "--disable-pip-version-check", "-r"])
+        .args([
+            "-m",
+            "pip",
+            "install",
+            "--quiet",
+            "--disable-pip-version-check",
+            "-r",
+        ])
         .arg(&requirements_path))?;
     std::fs::write(&stamp, &requirements).map_err(|e| format!("{}: {e}", stamp.display()))?;
     Ok(python)
