@@ -20,5 +20,5 @@ mod watchdog;
 pub use drive::{Drive, DriveReading, LinkStatus};
 pub use held::HeldCommand;
 pub use kinematics::{DiffDrive, WheelLimits, WheelSpeeds};
-pub use odometry::{EncoderUnwrap, Odometry};
+pub use odometry::{EncoderUnwrap, Implausible, Odometry};
 pub use watchdog::Watchdog;

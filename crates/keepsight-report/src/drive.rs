@@ -44,7 +44,11 @@ impl TruthTrack {
 pub struct LinkLog {
     /// Whether the states came from a driver (`pose_source = odometry`).
     driven: bool,
+    /// The largest outage count a state reported (the driver's own count).
     outages: u32,
+    /// Up-to-down transitions seen in the states (counts on across a driver restart, whose
+    /// own count starts again at 0).
+    transitions: u32,
     down_since_ns: Option<u64>,
     down_ns: u64,
     longest_down_ns: u64,
@@ -65,7 +69,10 @@ impl LinkLog {
         self.outages = self.outages.max(s.link_outages);
         self.last_time_ns = self.last_time_ns.max(s.time_ns);
         match (s.link, self.down_since_ns) {
-            (DriveLink::Down, None) => self.down_since_ns = Some(s.time_ns),
+            (DriveLink::Down, None) => {
+                self.down_since_ns = Some(s.time_ns);
+                self.transitions += 1;
+            }
             (DriveLink::Up, Some(since)) => {
                 let d = s.time_ns.saturating_sub(since);
                 self.down_ns += d;
@@ -93,7 +100,7 @@ impl LinkLog {
             pose_source: "odometry",
             odometry_rate_hz: (span_ns > 0)
                 .then(|| (self.states - 1) as f64 / (span_ns as f64 * 1e-9)),
-            link_outages: self.outages,
+            link_outages: self.outages.max(self.transitions),
             link_down_s: (self.down_ns + open_ns) as f64 * 1e-9,
             longest_link_down_s: self.longest_down_ns.max(open_ns) as f64 * 1e-9,
             link_down_at_end: self.down_since_ns.is_some(),
@@ -115,7 +122,9 @@ pub struct DriveReport {
     pub pose_source: &'static str,
     /// Odometry states per second the driver published (`null` for fewer than two).
     pub odometry_rate_hz: Option<f64>,
-    /// Times the driver saw its serial link go down.
+    /// Times the driver saw its serial link go down: its own count, or the up-to-down
+    /// transitions of its states when more (a restarted driver counts from 0 again). An
+    /// outage still open at the end counts.
     pub link_outages: u32,
     /// Time the link was down in all, s (seen from the driver's states).
     pub link_down_s: f64,
@@ -175,7 +184,26 @@ mod tests {
         log.on_state(&state(400, DriveLink::Down, 1, 0.0));
         let r = log.report(None, &TruthTrack::default()).unwrap();
         assert!(r.link_down_at_end);
+        assert_eq!(r.link_outages, 1);
         assert!((r.link_down_s - 0.4).abs() < 1e-9);
+    }
+
+    #[test]
+    fn an_outage_counts_even_when_the_states_do_not_say_so() {
+        // A driver that marked its states down without counting (or one restarted, whose
+        // count starts again at 0): the transitions count.
+        let mut log = LinkLog::default();
+        log.on_state(&state(0, DriveLink::Up, 0, 0.0));
+        log.on_state(&state(100, DriveLink::Down, 0, 0.0));
+        log.on_state(&state(200, DriveLink::Up, 0, 0.0));
+        log.on_state(&state(300, DriveLink::Down, 0, 0.0));
+        log.on_state(&state(4_300, DriveLink::Down, 0, 0.0));
+        let r = log.report(None, &TruthTrack::default()).unwrap();
+        assert_eq!(r.link_outages, 2, "{r:?}");
+        assert!(
+            r.link_down_at_end && (r.link_down_s - 4.1).abs() < 1e-9,
+            "{r:?}"
+        );
     }
 
     #[test]

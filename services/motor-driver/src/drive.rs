@@ -40,7 +40,9 @@ pub struct MotorDrive {
     odometry: Odometry,
     wheel_command: WheelSpeeds,
     last_apply_ns: Option<u64>,
-    last_counts: Option<([i64; 2], u64)>,
+    /// When the last accepted encoder reading was taken, ns.
+    last_read_ns: Option<u64>,
+    last_reject_log_ns: u64,
     failures: u32,
     outages: u32,
     next_reopen_ns: u64,
@@ -68,7 +70,8 @@ impl MotorDrive {
             odometry: Odometry::new(geometry, start),
             wheel_command: WheelSpeeds::ZERO,
             last_apply_ns: None,
-            last_counts: None,
+            last_read_ns: None,
+            last_reject_log_ns: 0,
             failures: 0,
             outages: 0,
             next_reopen_ns: 0,
@@ -97,9 +100,11 @@ impl MotorDrive {
         if e.port_lost() || self.failures >= self.settings.failures_to_down {
             if self.port.take().is_some() {
                 self.outages += 1;
-                tracing::warn!(error = %e, failures = self.failures, "motor link down");
+                tracing::warn!(error = %e, failures = self.failures, outages = self.outages, "motor link down");
             }
+            // The reading (and so plant/state) counts the outage from its first state on.
             self.reading.link = DriveLink::Down;
+            self.reading.link_outages = self.outages;
             self.next_reopen_ns = now_ns + REOPEN_EVERY_NS;
         } else {
             tracing::debug!(error = %e, "motor exchange failed; retrying next cycle");
@@ -130,7 +135,7 @@ impl MotorDrive {
                     self.port = Some(p);
                     self.failures = 0;
                     self.odometry.rebaseline();
-                    self.last_counts = None;
+                    self.last_read_ns = None;
                     self.wheel_command = WheelSpeeds::ZERO;
                     self.last_apply_ns = None;
                     self.reading.link = DriveLink::Up;
@@ -165,8 +170,31 @@ impl MotorDrive {
 
     /// Largest plausible encoder change over `dt_s` (twice the top wheel speed plus a margin):
     /// the ASCII protocol has no checksum, so a corrupted digit is caught here.
-    fn max_counts(&self, dt_s: f64) -> f64 {
-        2.0 * self.limits.speed_max_radps * self.geometry.counts_per_rad() * dt_s.max(0.05) + 50.0
+    fn max_counts(&self, dt_s: f64) -> u64 {
+        let counts =
+            2.0 * self.limits.speed_max_radps * self.geometry.counts_per_rad() * dt_s.max(0.05);
+        // A float beyond u64 saturates; NaN (no geometry) bounds at the margin.
+        (counts.ceil() as u64).saturating_add(50)
+    }
+
+    /// An encoder reading the odometry rejected: counted (the odometry's own count, logged
+    /// on the first and then at most once a second) and treated as a failed exchange, so
+    /// that a controller that keeps answering nonsense takes the link down.
+    fn reject(
+        &mut self,
+        implausible: keepsight_drive::Implausible,
+        now_ns: u64,
+    ) -> Result<DriveReading, LinkError> {
+        let rejected = self.odometry.rejected();
+        if rejected == 1 || now_ns.saturating_sub(self.last_reject_log_ns) >= 1_000_000_000 {
+            self.last_reject_log_ns = now_ns;
+            tracing::warn!(reason = %implausible, rejected, "encoder reading rejected; odometry not updated");
+        }
+        let e = LinkError::Decode(keepsight_drive::protocol::DecodeError::Malformed(
+            implausible.to_string(),
+        ));
+        self.fail(e, now_ns);
+        Ok(self.reading)
     }
 }
 
@@ -188,45 +216,36 @@ impl Drive for MotorDrive {
         self.send(WheelSpeeds::ZERO, now_ns)
     }
 
+    /// A down link is a reading too (link down, the outage counted, the last pose), not an
+    /// error: plant/state then counts every outage from its first state on, as the log does
+    /// (the drive node's fallback for an error repeats the last reading's count).
     fn read(&mut self, now_ns: u64) -> Result<DriveReading, LinkError> {
         self.try_reopen(now_ns);
         let Some(port) = self.port.as_mut() else {
-            return Err(LinkError::Down);
+            return Ok(self.reading);
         };
         let counts = match self.link.read_encoders(port) {
             Ok(c) => c,
             Err(e) => {
-                let e = self.fail(e, now_ns);
-                return if self.port.is_some() {
-                    Ok(self.reading)
-                } else {
-                    Err(e)
-                };
+                self.fail(e, now_ns);
+                return Ok(self.reading);
             }
         };
-        if let Some((prev, t)) = self.last_counts {
-            let dt_s = now_ns.saturating_sub(t) as f64 * 1e-9;
-            let jump = (counts[0] - prev[0]).abs().max((counts[1] - prev[1]).abs()) as f64;
-            if jump > self.max_counts(dt_s) {
-                let e = LinkError::Decode(keepsight_drive::protocol::DecodeError::Malformed(
-                    format!("implausible encoder jump of {jump} counts"),
-                ));
-                let e = self.fail(e, now_ns);
-                return if self.port.is_some() {
-                    Ok(self.reading)
-                } else {
-                    Err(e)
-                };
-            }
-            let (dl, dr) = self.odometry.update(counts[0], counts[1]);
-            if dt_s > 0.0 {
-                self.reading.v_mps = 0.5 * (dl + dr) / dt_s;
-                self.reading.omega_radps = (dr - dl) / self.geometry.wheel_base_m / dt_s;
-            }
-        } else {
-            self.odometry.update(counts[0], counts[1]);
+        let dt_s = self
+            .last_read_ns
+            .map_or(0.0, |t| now_ns.saturating_sub(t) as f64 * 1e-9);
+        let (dl, dr) = match self
+            .odometry
+            .update(counts[0], counts[1], self.max_counts(dt_s))
+        {
+            Ok(step) => step,
+            Err(implausible) => return self.reject(implausible, now_ns),
+        };
+        if self.last_read_ns.is_some() && dt_s > 0.0 {
+            self.reading.v_mps = 0.5 * (dl + dr) / dt_s;
+            self.reading.omega_radps = (dr - dl) / self.geometry.wheel_base_m / dt_s;
         }
-        self.last_counts = Some((counts, now_ns));
+        self.last_read_ns = Some(now_ns);
         self.failures = 0;
         self.reading.pose = self.odometry.pose();
         self.reading.path_length_m = self.odometry.path_length_m();
