@@ -16,48 +16,18 @@
 //!   link does.
 
 use keepsight_e2e::Sandbox;
-use keepsight_e2e::link_hosts::{Hosts, Shared, finish, free_port, secret, spawn_half, summary};
+use keepsight_e2e::link_hosts::{
+    Hosts, Shared, finish, forged_rows, free_port, intruder, report, secret, spawn_half, summary,
+};
 use serde_json::Value;
 use std::path::Path;
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Child, Stdio};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
 /// The realtime runs of this file take turns: each keeps two cores busy, and a starved
 /// pipeline would make the verdicts about the machine rather than the link.
 static ONE_RUN_AT_A_TIME: Mutex<()> = Mutex::new(());
-
-/// Forged commands: v = 0.3 m/s, omega = 1.5 rad/s (the intruder's values).
-const FORGED: (f64, f64) = (0.3, 1.5);
-
-/// The intruder on `endpoint` (`credential` = user, password), its JSON report.
-fn intruder(endpoint: &str, id: &str, credential: Option<(&str, &str)>, extra: &[&str]) -> Command {
-    let mut cmd = Command::new(keepsight_test_support::python());
-    cmd.arg(keepsight_test_support::workspace().join("tests/python/zenoh_intruder.py"))
-        .args(["--connect", endpoint, "--id", id])
-        .args(["--listen-s", "3", "--attack-s", "15", "--rate-hz", "200"])
-        .args(extra)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped());
-    if let Some((user, password)) = credential {
-        cmd.args(["--user", user, "--password", password]);
-    }
-    cmd
-}
-
-fn report(out: Output) -> Value {
-    assert!(
-        out.status.success(),
-        "the intruder failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).unwrap_or_else(|e| {
-        panic!(
-            "intruder report: {e}: {}",
-            String::from_utf8_lossy(&out.stdout)
-        )
-    })
-}
 
 /// `keepsight run configs/paper.toml` in realtime with a link, in the background (stdout
 /// and stderr captured).
@@ -91,23 +61,6 @@ fn wait_ready(sb: &Sandbox, timeout: Duration) {
         std::thread::sleep(Duration::from_millis(100));
     }
     panic!("the run's services did not become ready within {timeout:?}");
-}
-
-/// Rows of trajectory.csv whose velocities are the forged command's.
-fn forged_rows(trajectory: &str) -> usize {
-    let mut lines = trajectory.lines();
-    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
-    let (v, omega) = (col("v"), col("omega"));
-    lines
-        .filter(|l| {
-            let f: Vec<f64> = l
-                .split(',')
-                .map(|x| x.parse().unwrap_or(f64::NAN))
-                .collect();
-            (f[v] - FORGED.0).abs() < 1e-9 && (f[omega] - FORGED.1).abs() < 1e-9
-        })
-        .count()
 }
 
 /// What every run the intruder attacked must show: the usual convergence, nothing forged

@@ -158,6 +158,38 @@ fn check_states(states: &Subscriber<PlantState>, done: &AtomicBool) -> (u64, Vec
     (seen, violations)
 }
 
+/// The sender id the soak's hostile Zenoh peer puts in front of its frames.
+const INTRUDER_ID: &str = "f5f5f5f5f5f5f5f5f5f5f5f5f5f5f5f5";
+
+/// Ends the hostile Zenoh peer (on SIGTERM it stops forging and prints its report).
+fn stop_intruder(intruder: Child) -> serde_json::Value {
+    signal(intruder.id() as i32, libc::SIGTERM);
+    keepsight_e2e::link_hosts::report(intruder.wait_with_output().unwrap())
+}
+
+/// The hostile Zenoh peer on the run's link (tests/link_hostile.rs): nothing it forged was
+/// executed, and what reached the link was counted as rejected (a killed link loses at
+/// most its last half second of counts).
+fn check_intrusion(r: &serde_json::Value, dir: &Path) -> Vec<String> {
+    let mut problems = Vec::new();
+    let s = summary_of(dir);
+    let puts = r["puts"]["command"].as_u64().unwrap_or(0);
+    let counted = s["network_samples_rejected"]["control/command"][INTRUDER_ID]
+        .as_u64()
+        .unwrap_or(0);
+    eprintln!("soak: the hostile Zenoh peer forged {puts} commands, {counted} counted as rejected");
+    if !s.is_null() && (counted > puts || (puts > 100 && counted == 0)) {
+        problems.push(format!(
+            "{counted} of {puts} forged commands counted as rejected from the network"
+        ));
+    }
+    let trajectory = std::fs::read_to_string(dir.join("trajectory.csv")).unwrap_or_default();
+    if keepsight_e2e::link_hosts::forged_rows(&trajectory) > 0 {
+        problems.push("the plant executed a forged command".into());
+    }
+    problems
+}
+
 /// `summary.json` of a run directory (`null` when missing or not JSON).
 fn summary_of(dir: &Path) -> serde_json::Value {
     std::fs::read_to_string(dir.join("summary.json"))
@@ -302,6 +334,7 @@ fn soak_random_kills_and_stops() {
         runs += 1;
         let sb = Sandbox::new();
         let dir = sb.out.path().join("run");
+        let link_port = keepsight_e2e::link_hosts::free_port();
         let mut child: Child = sb
             .keepsight()
             .args(["run", PAPER, "--out"])
@@ -309,6 +342,9 @@ fn soak_random_kills_and_stops() {
             .args(["--set", "supervisor.progress=false"])
             .args(["--set", "scenario.timing=\"realtime\""])
             .args(["--set", SHORT_START])
+            // The link on loopback, with a hostile Zenoh peer on it for the whole run.
+            .args(["--set", "link.enabled=true", "--set"])
+            .arg(format!("link.listen=[\"tcp/127.0.0.1:{link_port}\"]"))
             .stdout(Stdio::null())
             .stderr(Stdio::piped())
             .spawn()
@@ -321,6 +357,14 @@ fn soak_random_kills_and_stops() {
             std::thread::spawn(move || observe(base, sup, done))
         };
         let started = Instant::now();
+        let intruder = keepsight_e2e::link_hosts::intruder(
+            &format!("tcp/127.0.0.1:{link_port}"),
+            INTRUDER_ID,
+            None,
+            &["--listen-s", "5", "--attack-s", "600", "--rate-hz", "100"],
+        )
+        .spawn()
+        .unwrap();
         let mut faults: Vec<Injected> = Vec::new();
         let mut next_fault = Duration::from_secs_f64(rng.random_range(1.0..6.0));
         let status = loop {
@@ -375,6 +419,7 @@ fn soak_random_kills_and_stops() {
         };
         done.store(true, Ordering::Relaxed);
         let (seen, violations) = observer.join().unwrap();
+        let intrusion = stop_intruder(intruder);
         states_checked += seen;
         let mut stderr = String::new();
         if let Some(mut e) = child.stderr.take() {
@@ -401,6 +446,7 @@ fn soak_random_kills_and_stops() {
             ));
         }
         problems.extend(violations.into_iter().take(3));
+        problems.extend(check_intrusion(&intrusion, &dir));
         std::thread::sleep(Duration::from_millis(200));
         let alive = processes_mentioning(&format!("run-{sup}-"));
         if !alive.is_empty() {

@@ -17,11 +17,13 @@ It joins a keepsight link at --connect (optionally with a user:password it holds
    forged plant/state frames when it saw some, offers and a liveliness token claiming to be a
    link peer, a queryable answering run queries, and keeps querying keepsight/**.
 
-It prints one JSON object: what it saw, what it sent and what answered.
+It prints one JSON object: what it saw, what it sent and what answered; SIGTERM ends the
+attack early (the report is still printed).
 """
 
 import argparse
 import json
+import signal
 import struct
 import sys
 import threading
@@ -42,6 +44,9 @@ CMD_PUBLISH_TIME = CMD_SEQ + 32
 CMD_V = CMD_SEQ + 40
 CMD_OMEGA = CMD_SEQ + 48
 STATE_SEQ = SENDER + HEADER
+
+
+STOP = threading.Event()
 
 
 class Seen:
@@ -158,7 +163,7 @@ def attack(session, seen, args, report):
     end = time.monotonic() + args.attack_s
     seq = 1 << 40
     next_query = time.monotonic()
-    while time.monotonic() < end:
+    while time.monotonic() < end and not STOP.is_set():
         seq += 1
         for name, forge in (("command", forge_command), ("state", forge_state)):
             if name in templates:
@@ -194,12 +199,13 @@ def main():
     if args.id:
         INTRUDER_ID = bytes.fromhex(args.id)
 
+    signal.signal(signal.SIGTERM, lambda *_: STOP.set())
     report = {"intruder_id": INTRUDER_ID.hex(), "puts": {}, "attack_query_replies": 0}
     session = zenoh.open(session_config(args.connect, args.user, args.password))
     seen = Seen()
     sub = session.declare_subscriber("keepsight/**", seen.take)
     deadline = time.monotonic() + args.listen_s
-    while time.monotonic() < deadline:
+    while time.monotonic() < deadline and not STOP.is_set():
         for key in query(session, "keepsight/run/*/info", 0.3):
             parts = key.split("/")
             if len(parts) == 4 and parts[3] == "info":

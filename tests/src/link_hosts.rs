@@ -281,3 +281,64 @@ pub fn summary(sb: &Sandbox, name: &str, out: &Output) -> Value {
         });
     serde_json::from_str(&text).unwrap()
 }
+
+/// The hostile Zenoh peer of tests/python/zenoh_intruder.py (Zenoh's own Python API, none of
+/// keepsight's code) on `endpoint`, putting frames under sender `id` (32 hex digits), with
+/// `credential` (user, password) if given; 3 s of listening, then 15 s of forging at
+/// 200 Hz unless `extra` says otherwise. Its stdout is its JSON report ([`report`]).
+pub fn intruder(
+    endpoint: &str,
+    id: &str,
+    credential: Option<(&str, &str)>,
+    extra: &[&str],
+) -> Command {
+    let mut cmd = Command::new(keepsight_test_support::python());
+    cmd.arg(keepsight_test_support::workspace().join("tests/python/zenoh_intruder.py"))
+        .args(["--connect", endpoint, "--id", id])
+        .args(["--listen-s", "3", "--attack-s", "15", "--rate-hz", "200"])
+        .args(extra)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped());
+    if let Some((user, password)) = credential {
+        cmd.args(["--user", user, "--password", password]);
+    }
+    cmd
+}
+
+/// The intruder's JSON report (panics when it failed).
+pub fn report(out: Output) -> Value {
+    assert!(
+        out.status.success(),
+        "the intruder failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap_or_else(|e| {
+        panic!(
+            "intruder report: {e}: {}",
+            String::from_utf8_lossy(&out.stdout)
+        )
+    })
+}
+
+/// The intruder's forged commands: v = 0.3 m/s, omega = 1.5 rad/s.
+pub const FORGED: (f64, f64) = (0.3, 1.5);
+
+/// Rows of trajectory.csv whose velocities are the forged command's.
+pub fn forged_rows(trajectory: &str) -> usize {
+    let mut lines = trajectory.lines();
+    let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name);
+    let (Some(v), Some(omega)) = (col("v"), col("omega")) else {
+        return 0;
+    };
+    lines
+        .filter(|l| {
+            let f: Vec<f64> = l
+                .split(',')
+                .map(|x| x.parse().unwrap_or(f64::NAN))
+                .collect();
+            let near = |i: usize, x: f64| f.get(i).is_some_and(|y| (y - x).abs() < 1e-9);
+            near(v, FORGED.0) && near(omega, FORGED.1)
+        })
+        .count()
+}
