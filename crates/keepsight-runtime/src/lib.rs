@@ -231,7 +231,10 @@ pub fn exec_sibling(binary: &str) -> std::io::Error {
     let Some(program) = locate_binary(binary) else {
         return std::io::Error::new(
             std::io::ErrorKind::NotFound,
-            format!("no executable `{binary}` next to this one or on PATH; {}", build_hint()),
+            format!(
+                "no executable `{binary}` next to this one or on PATH; {}",
+                build_hint()
+            ),
         );
     };
     std::process::Command::new(program)

@@ -199,7 +199,7 @@ impl Request {
             14 => Some(1),
             34 => Some(4),
             35 | 36 => Some(4),
-            37 | 38 | 39 => Some(8),
+            37..=39 => Some(8),
             40 => Some(12),
             _ => None,
         }

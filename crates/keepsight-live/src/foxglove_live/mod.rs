@@ -107,11 +107,14 @@ impl LiveServer {
         let failed = |what: &str, e: &dyn std::fmt::Display| {
             LiveError::Failed(format!("--live: {addr}: {what}: {e}"))
         };
-        let listener = std::net::TcpListener::bind(addr).map_err(|e| failed("cannot listen", &e))?;
+        let listener =
+            std::net::TcpListener::bind(addr).map_err(|e| failed("cannot listen", &e))?;
         listener
             .set_nonblocking(true)
             .map_err(|e| failed("cannot listen", &e))?;
-        let bound = listener.local_addr().map_err(|e| failed("cannot listen", &e))?;
+        let bound = listener
+            .local_addr()
+            .map_err(|e| failed("cannot listen", &e))?;
         warn_if_exposed(bound);
         let shared = Arc::new(shared_state(config, ns.run_id())?);
         let stop_relay = Arc::new(AtomicBool::new(false));
@@ -193,8 +196,8 @@ fn warn_if_exposed(bound: SocketAddr) {
 
 fn shared_state(config: &Config, run_id: &str) -> Result<Shared, LiveError> {
     let hub = Hub::new(Channel::set(false));
-    let advertise = wire::advertise(hub.channels())
-        .map_err(|e| LiveError::Failed(format!("--live: {e}")))?;
+    let advertise =
+        wire::advertise(hub.channels()).map_err(|e| LiveError::Failed(format!("--live: {e}")))?;
     Ok(Shared {
         hub,
         stats: LiveStats::default(),

@@ -259,12 +259,20 @@ mod tests {
         let q = ClientQueue::new(4, 100);
         q.subscribe(1, 5).unwrap();
         assert!(q.subscribe(1, 6).unwrap_err().contains("already in use"));
-        assert!(q.subscribe(2, 5).unwrap_err().contains("already subscribed"));
+        assert!(
+            q.subscribe(2, 5)
+                .unwrap_err()
+                .contains("already subscribed")
+        );
         assert!(q.unsubscribe(9).unwrap_err().contains("no subscription 9"));
         for i in 0..SUBSCRIPTIONS_MAX as u32 {
             let _ = q.subscribe(100 + i, 100 + u64::from(i));
         }
-        assert!(q.subscribe(99_999, 99_999).unwrap_err().contains("more than"));
+        assert!(
+            q.subscribe(99_999, 99_999)
+                .unwrap_err()
+                .contains("more than")
+        );
     }
 
     #[test]

@@ -86,7 +86,10 @@ async fn accept_loop(
         }
     }
     drop(listener);
-    let _ = timeout(STOP_TIMEOUT, async { while tasks.join_next().await.is_some() {} }).await;
+    let _ = timeout(STOP_TIMEOUT, async {
+        while tasks.join_next().await.is_some() {}
+    })
+    .await;
     tasks.abort_all();
     shared.log.finish();
 }
@@ -121,9 +124,9 @@ impl Connection {
                     Ok(Err(e)) => e.to_string(),
                     _ => format!("none within {} s", HANDSHAKE_TIMEOUT.as_secs()),
                 };
-                shared
-                    .log
-                    .warn(format_args!("connection from {peer}: no WebSocket handshake: {why}"));
+                shared.log.warn(format_args!(
+                    "connection from {peer}: no WebSocket handshake: {why}"
+                ));
                 return;
             }
         };

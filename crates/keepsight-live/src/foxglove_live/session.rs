@@ -98,9 +98,10 @@ async fn read_loop(
         LiveStats::add(&shared.stats.client_errors, 1);
         shared.log.warn(format_args!("client {peer}: {reason}"));
         if invalid <= STATUS_ANSWERS_MAX {
-            shared
-                .stats
-                .dropped(DropReason::QueueFull, queue.push(Outgoing::Text(wire::status_error(&reason))));
+            shared.stats.dropped(
+                DropReason::QueueFull,
+                queue.push(Outgoing::Text(wire::status_error(&reason))),
+            );
             queue.wake();
         }
         if invalid >= INVALID_MESSAGES_MAX {
@@ -159,7 +160,11 @@ fn op_name(m: &ClientMessage<'_>) -> &'static str {
 
 /// Sends the queue, a batch at a time; a client that takes nothing for the slow timeout
 /// (its socket full) ends as [`Ending::Slow`].
-async fn write_loop(tx: &mut SplitSink<Ws, Message>, queue: &ClientQueue, shared: &Shared) -> Ending {
+async fn write_loop(
+    tx: &mut SplitSink<Ws, Message>,
+    queue: &ClientQueue,
+    shared: &Shared,
+) -> Ending {
     let slow = shared.limits.slow_timeout;
     loop {
         let mut next = Some(queue.next().await);
@@ -207,7 +212,10 @@ async fn finish(
                 "client {peer} disconnected: it took no data for {ms} ms \
                  (live.slow_client_timeout_ms); {discarded} queued messages dropped"
             ));
-            (CloseCode::Policy, format!("too slow: took no data for {ms} ms"))
+            (
+                CloseCode::Policy,
+                format!("too slow: took no data for {ms} ms"),
+            )
         }
         Ending::Invalid => {
             LiveStats::add(&stats.clients_disconnected_invalid, 1);
@@ -241,8 +249,8 @@ async fn finish(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use foxglove::websocket::ws_protocol::client::{Subscribe, Subscription, Unsubscribe};
     use foxglove::websocket::ws_protocol::JsonMessage;
+    use foxglove::websocket::ws_protocol::client::{Subscribe, Subscription, Unsubscribe};
     use keepsight_mcap::Channel;
 
     fn text(s: String) -> Message {

@@ -112,11 +112,18 @@ fn locate_programs(
         .map(|kind| {
             let binary = kind.binary(config);
             let program = locate_binary(&binary).ok_or_else(|| {
-                let key = if kind == ServiceKind::Plant { "plant.service" } else { "(binary)" };
+                let key = if kind == ServiceKind::Plant {
+                    "plant.service"
+                } else {
+                    "(binary)"
+                };
                 ConfigError::new(
                     request.config_path.display().to_string(),
                     key,
-                    format!("no executable `{binary}` next to keepsight or on PATH; {}", keepsight_runtime::build_hint()),
+                    format!(
+                        "no executable `{binary}` next to keepsight or on PATH; {}",
+                        keepsight_runtime::build_hint()
+                    ),
                 )
             })?;
             Ok((kind, program))
