@@ -14,6 +14,7 @@
 //! The crate takes plain numbers (focal lengths, principal point, camera height and forward
 //! offset, LED world positions) so that it depends on no other keepsight crate.
 
+pub mod circle;
 pub mod closed_form;
 pub mod error;
 pub mod geometry;
@@ -21,6 +22,7 @@ pub mod identify;
 pub mod observation;
 pub mod refine;
 
+pub use circle::ColumnCircle;
 pub use closed_form::closed_form_pose;
 pub use error::PlanarError;
 pub use geometry::{LED_COUNT, LedLayout, PlanarCamera, PlanarPose, Projection, wrap_angle};

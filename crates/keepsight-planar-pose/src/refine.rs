@@ -1,6 +1,7 @@
 //! Levenberg-Marquardt refinement of (x, y, psi) on the pixel residuals, with an optional
 //! Gaussian prior, and the covariance and observability of the result.
 
+use crate::circle::ColumnCircle;
 use crate::closed_form::closed_form_pose;
 use crate::error::PlanarError;
 use crate::geometry::{LedLayout, PlanarCamera, PlanarPose, wrap_angle};
@@ -138,7 +139,8 @@ fn normal_equations(
 }
 
 /// The planar pose from 1..=4 identified LEDs: the closed-form start
-/// ([`closed_form_pose`]; the prior mean for one column), then Levenberg-Marquardt on
+/// ([`closed_form_pose`]; for one column the pose on its circle nearest the prior,
+/// [`ColumnCircle::nearest_to_prior`]), then Levenberg-Marquardt on
 ///
 /// ```text
 /// C(s) = sum_i |h_i(s) - z_i|² / sigma² + (s - mu)ᵀ Omega (s - mu)
@@ -171,10 +173,15 @@ pub fn estimate_pose(
     } else {
         Observability::OneColumn
     };
-    let start = match (closed_form_pose(camera, layout, observations), prior) {
-        (Ok(pose), _) => pose,
-        (Err(_), Some(p)) => p.mean,
-        (Err(e), None) => return Err(e),
+    let start = match (observability, prior) {
+        (Observability::Full, _) => closed_form_pose(camera, layout, observations)
+            .or_else(|e| prior.map(|p| p.mean).ok_or(e))?,
+        (Observability::OneColumn, Some(p)) => {
+            let omega = omega.as_ref().ok_or(PlanarError::BadPriorCovariance)?;
+            ColumnCircle::of(camera, layout, observations)
+                .map_or(p.mean, |c| c.nearest_to_prior(&p.mean, omega))
+        }
+        (Observability::OneColumn, None) => return Err(PlanarError::Unobservable { columns }),
     };
     let eval = |pose: &PlanarPose| {
         normal_equations(camera, layout, observations, prior_terms, sigma, pose)
