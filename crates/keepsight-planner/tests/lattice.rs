@@ -16,8 +16,9 @@
 //! dL/d(Delta theta) = r_c / sin D per radian: 2 h_rho r_c / cos D for both; (iii) the
 //! lattice zigzags along r_min with q = e^{h_rho}, (q - 1) / ln q - 1 ~ h_rho / 2 of the
 //! arc. So the planner is within eps(h) of the optimum; the lattice must be within eps(h)
-//! of the planner (it is, by factors of 2-20), and refining the lattice must close the gap
-//! (the total over the cases at least halves from 360 to 1440 nodes per turn).
+//! of the planner (on these cases it stays within half of it), and refining the lattice
+//! must close the gap (the total over the cases at least halves from 360 to 1440 nodes
+//! per turn).
 
 mod common;
 
@@ -91,7 +92,7 @@ fn the_lattice_never_beats_the_planner_and_comes_within_its_discretisation() {
         let eps_m = discretisation_m(&input, &p, lat.h_rho);
         let gap_m = lat.length_m - p.length_m;
         eprintln!(
-            "D {:5.1} deg r_P {:.3} r_G {:.3} r_min {:.3} {:8} L* {:.4} lattice {:.4} gap {:+.5} ({:+.2} %) eps {:.4} nodes {}",
+            "D {:5.1} deg r_P {:.3} r_G {:.3} r_min {:.3} {:8} L* {:.4} lattice {:.4} gap {:+.5} ({:+.2} %) eps {:.4} gap/eps {:.3} nodes {}",
             input.d_rad.to_degrees(),
             input.start.r_m(),
             input.goal.r_m(),
@@ -102,6 +103,7 @@ fn the_lattice_never_beats_the_planner_and_comes_within_its_discretisation() {
             gap_m,
             100.0 * gap_m / p.length_m,
             eps_m,
+            gap_m / eps_m,
             lat.nodes
         );
         let what = format!("{input:?}: {p:?}, lattice {lat:?}, eps {eps_m}");

@@ -3,6 +3,8 @@
 
 mod common;
 
+use std::f64::consts::{PI, TAU};
+
 use keepsight_planner::{Plan, PlanInput, Point, plan};
 use proptest::prelude::*;
 
@@ -57,8 +59,10 @@ proptest! {
         turn_rad in -3.2f64..3.2,
     ) {
         let p = planned(&input);
-        let scaled = planned(&transformed(&input, |q| Point::new(scale * q.x_m, scale * q.y_m), scale));
-        prop_assert!((scaled.length_m - scale * p.length_m).abs() <= 1e-9 * scale * p.length_m.max(1.0));
+        let stretch = |q: Point| Point::new(scale * q.x_m, scale * q.y_m);
+        let scaled = planned(&transformed(&input, stretch, scale));
+        let tol_m = 1e-9 * scale * p.length_m.max(1.0);
+        prop_assert!((scaled.length_m - scale * p.length_m).abs() <= tol_m);
         let (c, s) = (turn_rad.cos(), turn_rad.sin());
         let rotate = |q: Point| Point::new(c * q.x_m - s * q.y_m, s * q.x_m + c * q.y_m);
         let rotated = planned(&transformed(&input, rotate, 1.0));
@@ -71,14 +75,17 @@ proptest! {
         let mirrored = planned(&transformed(&input, |q| Point::new(q.x_m, -q.y_m), 1.0));
         prop_assert!((mirrored.length_m - p.length_m).abs() <= 1e-9 * p.length_m.max(1.0));
         // Away from a tie between the windings the mirror image turns the other way.
-        let delta = (input.goal.theta_rad() - input.start.theta_rad()).rem_euclid(std::f64::consts::TAU);
-        if (delta - std::f64::consts::PI).abs() > 0.3 && p.word != "through" && p.angle_rad > 1e-6 {
+        let delta = (input.goal.theta_rad() - input.start.theta_rad()).rem_euclid(TAU);
+        let tie = (delta - PI).abs() <= 0.3 || p.word == "through" || p.angle_rad <= 1e-6;
+        if !tie {
             prop_assert_eq!(mirrored.winding, -p.winding);
         }
     }
 
     #[test]
-    fn no_plan_is_shorter_than_the_chord_or_longer_than_through_the_landmark(input in input_strategy()) {
+    fn no_plan_is_shorter_than_the_chord_or_longer_than_through_the_landmark(
+        input in input_strategy(),
+    ) {
         let p = planned(&input);
         let chord = (input.start.x_m - input.goal.x_m).hypot(input.start.y_m - input.goal.y_m);
         prop_assert!(p.length_m >= chord * (1.0 - 1e-12));
