@@ -14,6 +14,20 @@
 //! 23(1) 2007 and Salaris, Fontanelli, Pallottino & Bicchi, IEEE T-RO 26(2) 2010; each case
 //! here is a closed form with one bisection. Pure f64 math, no dependency on the rest of
 //! keepsight.
+//!
+//! ```
+//! use keepsight_planner::{PlanInput, Point, plan, sample_path};
+//!
+//! // Goal 1.2 m in front of the landmark, start 2 m away and 60 deg round, D = 25 deg.
+//! let start = Point::from_polar(2.0, std::f64::consts::FRAC_PI_3);
+//! let input = PlanInput::new(start, Point::new(1.2, 0.0), 25f64.to_radians(), 0.0);
+//! let p = plan(&input)?;
+//! assert_eq!(p.word, "T*T"); // in on one spiral, a cusp at r_m = 0.504 m, out on the other
+//! assert!((p.length_m - 2.4185).abs() < 1e-4);
+//! let points = sample_path(&p, 0.05)?; // every 5 cm, for drawing
+//! assert!(points.len() > 2.4185 / 0.05);
+//! # Ok::<(), keepsight_planner::PlanError>(())
+//! ```
 
 mod build;
 pub mod primitives;

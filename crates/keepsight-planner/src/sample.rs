@@ -19,7 +19,8 @@ pub struct PathSample {
 
 /// The plan's pieces sampled at most `step_m` apart along each piece, each piece's two
 /// ends included (so a join appears twice, once per piece, and cusps have no sample of
-/// their own). The first sample is the start, the last the goal.
+/// their own). The first sample is the start, the last the goal; a plan without pieces (the
+/// start is the goal) is the start alone, with tangent 0.
 pub fn sample_path(plan: &Plan, step_m: f64) -> Result<Vec<PathSample>, PlanError> {
     if !(step_m > 0.0 && step_m.is_finite() && plan.driven_length_m / step_m <= MAX_SAMPLES) {
         return Err(PlanError::SampleStep {
@@ -81,6 +82,13 @@ pub fn sample_path(plan: &Plan, step_m: f64) -> Result<Vec<PathSample>, PlanErro
                 }
             }
         }
+    }
+    if out.is_empty() {
+        out.push(PathSample {
+            at: plan.start,
+            tangent_rad: 0.0,
+            piece: 0,
+        });
     }
     Ok(out)
 }

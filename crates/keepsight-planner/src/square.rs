@@ -7,6 +7,8 @@
 //! allows tight turns but narrows the cone; [`plan_for_square`] picks the r_min whose plan
 //! is shortest.
 
+use serde::{Deserialize, Serialize};
+
 use crate::synthesis::plan;
 use crate::types::{Plan, PlanError, PlanInput, Point};
 
@@ -24,7 +26,7 @@ pub fn d_eff_rad(half_hfov_rad: f64, side_m: f64, r_min_m: f64, margin_rad: f64)
 }
 
 /// What to plan for a square landmark seen by a camera.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct SquareInput {
     /// Start position, metres (landmark at the origin).
     pub start: Point,
@@ -41,7 +43,7 @@ pub struct SquareInput {
 }
 
 /// The shortest plan over the inner radius, with the radius and cone it used.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SquarePlan {
     /// The chosen inner radius r_min, metres.
     pub r_min_m: f64,

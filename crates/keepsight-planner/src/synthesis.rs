@@ -157,6 +157,8 @@ fn build(input: &PlanInput, c: Candidate) -> Plan {
         length_m: c.length_m,
         driven_length_m: pieces.iter().map(|p| p.length_m(d_rad)).sum(),
         word,
+        start: input.start,
+        goal: input.goal,
         winding: c.winding,
         angle_rad: c.angle_rad,
         r_cusp_m,

@@ -164,9 +164,14 @@ pub struct Plan {
     pub length_m: f64,
     /// Length of [`Plan::pieces`] as driven (zigzags included), metres: >= `length_m`.
     pub driven_length_m: f64,
-    /// The pieces' letters in order ("S", "ST", "T*T", "ST*TS", "T*A*T", ...), or
-    /// "through" when the infimum r_start + r_goal is a path through the landmark.
+    /// The pieces' letters in order ("S", "ST", "T*T", "ST*TS", "T*A*T", ...), "through"
+    /// when the infimum r_start + r_goal is a path through the landmark, "" when the start
+    /// is the goal.
     pub word: String,
+    /// Where the path starts, metres.
+    pub start: Point,
+    /// Where it ends, metres.
+    pub goal: Point,
     /// +1 if the path turns counter-clockwise about the landmark, -1 clockwise.
     pub winding: f64,
     /// Polar angle covered about the landmark, radians (>= 0, in the winding's direction).

@@ -170,3 +170,16 @@ fn bad_inputs_are_errors() {
         Err(PlanError::NoHalfAngle { .. })
     ));
 }
+
+#[test]
+fn the_start_at_the_goal_is_an_empty_plan() {
+    let at = Point::new(-1.2, 0.3);
+    let p = plan(&PlanInput::new(at, at, 0.5, 0.2)).expect("valid");
+    assert_eq!(
+        (p.length_m, p.driven_length_m, p.word.as_str()),
+        (0.0, 0.0, "")
+    );
+    let samples = keepsight_planner::sample_path(&p, 0.01).expect("a valid step");
+    assert_eq!(samples.len(), 1);
+    assert_eq!(samples[0].at, at);
+}
