@@ -25,7 +25,7 @@
 //! assert_eq!(p.word, "T*T"); // in on one spiral, a cusp at r_m = 0.504 m, out on the other
 //! assert!((p.length_m - 2.4185).abs() < 1e-4);
 //! let points = sample_path(&p, 0.05)?; // every 5 cm, for drawing
-//! assert!(points.len() > 2.4185 / 0.05);
+//! assert!(points.len() as f64 > 2.4185 / 0.05);
 //! # Ok::<(), keepsight_planner::PlanError>(())
 //! ```
 
