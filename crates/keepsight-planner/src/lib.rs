@@ -9,7 +9,7 @@
 //!
 //! The shortest paths are words in S (straight segments), T (logarithmic spirals with the
 //! landmark at the FOV edge), * (cusps) and A (the arc along an inner radius r_min, the
-//! infimum of zigzags): S, ST/TS, T*T, ST*T, T*TS, ST*TS, [S]T*A*T[S], or "through" the
+//! infimum of zigzags): S, ST/TS, T*T, ST*T, T*TS, ST*TS, `[S]T*A*T[S]`, or "through" the
 //! landmark. The structure is that of Bhattacharya, Murrieta-Cid & Hutchinson, IEEE T-RO
 //! 23(1) 2007 and Salaris, Fontanelli, Pallottino & Bicchi, IEEE T-RO 26(2) 2010; each case
 //! here is a closed form with one bisection. Pure f64 math, no dependency on the rest of
