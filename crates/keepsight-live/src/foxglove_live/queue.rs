@@ -183,6 +183,25 @@ impl ClientQueue {
         self.len().0 == 0
     }
 
+    /// Removes and returns the queued `status` answers ([`Outgoing::Text`]), oldest first,
+    /// leaving the rest queued: what a client disconnected for invalid messages is still told.
+    pub fn take_texts(&self) -> Vec<String> {
+        let mut s = self.lock();
+        let mut texts = Vec::new();
+        let mut kept = VecDeque::with_capacity(s.items.len());
+        for item in std::mem::take(&mut s.items) {
+            match item {
+                Outgoing::Text(t) => {
+                    s.bytes -= t.len();
+                    texts.push(t);
+                }
+                other => kept.push_back(other),
+            }
+        }
+        s.items = kept;
+        texts
+    }
+
     /// Closes the queue (nothing more is queued) and returns how many messages it discarded.
     pub fn close(&self) -> u64 {
         let mut s = self.lock();
@@ -201,6 +220,18 @@ mod tests {
 
     fn data(n: usize) -> Bytes {
         Bytes::from(vec![7u8; n])
+    }
+
+    #[test]
+    fn status_answers_are_taken_out_and_the_rest_stays_queued() {
+        let q = ClientQueue::new(8, 1 << 20);
+        q.push(Outgoing::Text("first".into()));
+        q.push(Outgoing::Time(5));
+        q.push(Outgoing::Text("second".into()));
+        assert_eq!(q.take_texts(), ["first", "second"]);
+        assert_eq!(q.len(), (1, 8));
+        assert!(matches!(q.pop(), Some(Outgoing::Time(5))));
+        assert!(q.take_texts().is_empty());
     }
 
     #[test]

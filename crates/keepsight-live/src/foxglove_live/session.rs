@@ -197,6 +197,12 @@ async fn finish(
     shared: &Shared,
     peer: SocketAddr,
 ) {
+    // The status answers of a client disconnected for invalid messages go out before the
+    // close frame: the read loop can reach the limit before the write loop has sent them.
+    let statuses = match ending {
+        Ending::Invalid => queue.take_texts(),
+        _ => Vec::new(),
+    };
     let discarded = queue.close();
     let stats = &shared.stats;
     let (code, reason) = match ending {
@@ -235,6 +241,11 @@ async fn finish(
     // ignored), so the connection does not end with unread data and a reset that could cost
     // the client the close frame.
     let _ = timeout(CLOSE_TIMEOUT, async {
+        for status in statuses {
+            if tx.feed(Message::Text(status.into())).await.is_err() {
+                return;
+            }
+        }
         if tx.send(close).await.is_ok() {
             while let Some(Ok(m)) = rx.next().await {
                 if m.is_close() {
