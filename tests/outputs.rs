@@ -1,6 +1,8 @@
 //! Output files on full and read-only disks and in a reused `--out`: no partial file under a
 //! final name, stderr names the file that could not be written, exit 1, `summary.json` kept;
-//! a reused run directory holds nothing of the earlier run; `record` leaves no file behind.
+//! a reused run directory holds nothing of the earlier run; `record` leaves no file behind;
+//! a full disk under `run --record` ends the recording, not the run (lockstep and realtime),
+//! and the partial MCAP file reads with Foxglove's Python `mcap` package.
 //!
 //! The full and read-only file systems are small tmpfs mounts made by the test, so those tests
 //! need root; without it they print why they are skipped.
@@ -294,4 +296,97 @@ fn record_to_a_bad_path_is_bad_input() {
     assert_eq!(o.status.code(), Some(2), "stderr: {err}");
     assert!(err.contains("rec.txt") && err.contains(".mkv"), "{err}");
     assert!(files(sb.out.path()).is_empty());
+}
+
+/// What the `mcap` package (Foxglove's Python reader, tests/python/read_partial_mcap.py)
+/// reads in `file`; panics with the reader's error when it cannot read the file to its end.
+fn read_with_python_mcap(file: &Path) -> serde_json::Value {
+    let script = keepsight_e2e::workspace().join("tests/python/read_partial_mcap.py");
+    let o = Command::new(keepsight_test_support::python())
+        .arg(script)
+        .arg(file)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "python mcap: {}", stderr(&o));
+    serde_json::from_slice(&o.stdout).unwrap()
+}
+
+/// `--record` onto a 4 MiB tmpfs (the paper run records about 87 MB): the disk fills a
+/// second or two into the run. The run still reaches its own verdict (the lockstep plant
+/// stops waiting for the recorder), summary.json and the one-line summary name the
+/// recording's end, exit 1 (an output not written whole), and the partial file reads with
+/// the `mcap` package to its last complete chunk.
+fn a_full_disk_under_record_ends_the_recording_not_the_run(name: &str, extra: &[&str]) {
+    let sb = Sandbox::new();
+    let Some(fs) = Tmpfs::mount(&sb.out.path().join("full"), "4m", "") else {
+        return;
+    };
+    let rec = fs.dir.join("run.mcap");
+    let out = sb.out.path().join(name);
+    let mut args = vec!["--record", rec.to_str().unwrap()];
+    args.extend_from_slice(extra);
+    let started = std::time::Instant::now();
+    let o = run_into(&sb, &out, "warn", &args);
+    let wall = started.elapsed();
+    let (err, line) = (stderr(&o), String::from_utf8_lossy(&o.stdout).into_owned());
+    assert_eq!(o.status.code(), Some(1), "stdout: {line}\nstderr: {err}");
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    // The robot's own verdict: the loop never waited for the dead recorder.
+    assert_eq!(s["stop_reason"], "goal-reached", "{s:#}\n{err}");
+    assert_eq!(s["verdict"], "converged", "{s:#}");
+    let r = &s["recording"];
+    eprintln!(
+        "{name}: {wall:?} wall, {} s scenario time; recording {r:#}",
+        s["sim_time_s"]
+    );
+    assert_eq!(r["end_reason"], "write-error", "{r:#}");
+    assert_eq!(r["complete"], false, "{r:#}");
+    let why = r["error"].as_str().unwrap();
+    assert!(
+        why.contains(&rec.display().to_string()) && why.contains("No space left on device"),
+        "{r:#}"
+    );
+    assert!(
+        line.contains("recording ended early (write-error)") && line.contains(why),
+        "{line}"
+    );
+    assert!(err.contains(why), "stderr: {err}");
+    // Cut after the last complete chunk and closed (data end, footer, magic: 50 bytes).
+    let kept = r["kept_bytes"].as_u64().unwrap();
+    assert!(kept > 0, "{r:#}");
+    assert_eq!(std::fs::metadata(&rec).unwrap().len(), kept + 50);
+    let read = read_with_python_mcap(&rec);
+    eprintln!("{name}: python mcap reads {read}");
+    assert!(
+        read["counts"]["/camera/image"].as_u64().unwrap() > 0,
+        "{read}"
+    );
+    assert!(
+        read["counts"]["plant/state"].as_u64().unwrap() > 0,
+        "{read}"
+    );
+    assert_eq!(read["seeking_messages"], read["messages"], "{read}");
+    assert_eq!(read["has_summary"], false, "{read}");
+    // Fewer messages than were handed to the writer: the file ends where the disk did.
+    assert!(read["messages"].as_u64().unwrap() < r["messages"].as_u64().unwrap());
+    no_processes_or_shm_left(&sb);
+}
+
+#[test]
+fn a_full_disk_under_record_in_lockstep_ends_the_recording_and_the_run_goes_on() {
+    a_full_disk_under_record_ends_the_recording_not_the_run("lockstep", &[]);
+}
+
+#[test]
+fn a_full_disk_under_record_in_realtime_ends_the_recording_and_the_run_goes_on() {
+    a_full_disk_under_record_ends_the_recording_not_the_run(
+        "realtime",
+        &[
+            "--set",
+            keepsight_e2e::SHORT_START,
+            "--set",
+            "scenario.timing=\"realtime\"",
+        ],
+    );
 }
