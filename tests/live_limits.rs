@@ -84,7 +84,7 @@ fn beyond_max_clients_one_is_refused_and_a_client_that_stops_reading_does_not_ho
         .filter(|(_, t)| t == "/camera/image")
         .cloned()
         .collect();
-    subscribe(&mut good, &image);
+    subscribe(&mut good, &image).unwrap();
     let stalled = stalled_client(&addr).expect("the second client is served");
 
     // The third is refused, and told why.
@@ -92,7 +92,11 @@ fn beyond_max_clients_one_is_refused_and_a_client_that_stops_reading_does_not_ho
         panic!("a third client was served with live.max_clients = 2");
     };
     assert_eq!(frame.code, CloseCode::Again);
-    assert!(frame.reason.contains("live.max_clients"), "{}", frame.reason);
+    assert!(
+        frame.reason.contains("live.max_clients"),
+        "{}",
+        frame.reason
+    );
 
     // The good client keeps receiving frames in every second while the other one stalls,
     // until the stalled one is disconnected (1 s without taking data) and its slot is free.
@@ -119,7 +123,10 @@ fn beyond_max_clients_one_is_refused_and_a_client_that_stops_reading_does_not_ho
     assert_eq!(live["clients_accepted"], 3, "{live}");
     assert_eq!(live["clients_refused"], 1, "{live}");
     assert_eq!(live["clients_disconnected_slow"], 1, "{live}");
-    assert!(live["messages_dropped"]["queue_full"].as_u64().unwrap() > 0, "{live}");
+    assert!(
+        live["messages_dropped"]["queue_full"].as_u64().unwrap() > 0,
+        "{live}"
+    );
     assert!(live["messages_sent"].as_u64().unwrap() > 0, "{live}");
     assert!(sb.leftovers().is_empty(), "{:?}", sb.leftovers());
 }
@@ -171,15 +178,23 @@ fn a_hundred_hostile_clients_keep_the_supervisor_under_64_mib_and_the_run_conver
     drop(stalled);
 
     let peak_kib = peak.load(Ordering::Relaxed);
-    eprintln!("supervisor VmRSS peak with {max} stalled clients and {refused} refused: {peak_kib} KiB");
-    assert!(peak_kib > 0 && peak_kib <= RSS_LIMIT_KIB, "VmRSS peak {peak_kib} KiB");
+    eprintln!(
+        "supervisor VmRSS peak with {max} stalled clients and {refused} refused: {peak_kib} KiB"
+    );
+    assert!(
+        peak_kib > 0 && peak_kib <= RSS_LIMIT_KIB,
+        "VmRSS peak {peak_kib} KiB"
+    );
     let s = summary(&out);
     assert_eq!(status.code(), Some(0), "{s}");
     assert_eq!(s["converged"], true);
     let live = &s["live"];
     assert_eq!(live["clients_accepted"], max, "{live}");
     assert_eq!(live["clients_refused"], 100 - max, "{live}");
-    assert!(live["messages_dropped"]["queue_full"].as_u64().unwrap() > 0, "{live}");
+    assert!(
+        live["messages_dropped"]["queue_full"].as_u64().unwrap() > 0,
+        "{live}"
+    );
     assert!(sb.leftovers().is_empty(), "{:?}", sb.leftovers());
 }
 
@@ -217,7 +232,10 @@ fn malformed_clients_are_counted_and_logged_a_few_times_and_a_network_bind_warns
     let _ = big.send(Message::Text("x".repeat(200_000).into()));
     // A close frame (policy) if it arrives before the connection ends; never a normal end.
     let ended = close_frame(&mut big);
-    assert!(ended.as_ref().is_none_or(|(c, _)| *c == CloseCode::Policy), "{ended:?}");
+    assert!(
+        ended.as_ref().is_none_or(|(c, _)| *c == CloseCode::Policy),
+        "{ended:?}"
+    );
     let _http = raw_connection(&addr, b"GET / HTTP/1.1\r\nHost: x\r\n\r\n");
     let _silent = raw_connection(&addr, b"");
     std::thread::sleep(Duration::from_secs(6));
@@ -241,4 +259,54 @@ fn malformed_clients_are_counted_and_logged_a_few_times_and_a_network_bind_warns
         .count();
     assert_eq!(warnings, 1, "{stderr}");
     assert!(sb.leftovers().is_empty(), "{:?}", sb.leftovers());
+}
+
+/// The paired comparison docs/benchmarks.md reports (a benchmark, not a test of speed:
+/// machines are noisy, so it asserts only that every run converged): capture -> command of
+/// the realtime paper run (short start) with `--live` and no client, against the same with
+/// 100 hostile clients (`live.max_clients` = 32 served and stalled, 68 refused), the two
+/// alternated `KEEPSIGHT_LIVE_BENCH_PAIRS` times (default 5).
+#[test]
+#[ignore = "a benchmark: cargo test --release -p keepsight-e2e --test live_limits -- --ignored --nocapture"]
+fn bench_capture_to_command_with_hostile_live_clients() {
+    let pairs: usize = std::env::var("KEEPSIGHT_LIVE_BENCH_PAIRS")
+        .ok()
+        .and_then(|p| p.parse().ok())
+        .unwrap_or(5);
+    let max = keepsight_config::MAX_LIVE_CLIENTS;
+    let max_set = format!("live.max_clients={max}");
+    let sets = [
+        max_set.as_str(),
+        "live.slow_client_timeout_ms=600000",
+        SHORT_START,
+    ];
+    let mut rows = Vec::new();
+    for pair in 0..pairs {
+        for hostile in [false, true] {
+            let sb = Sandbox::new();
+            let (mut run, out) = start_run(&sb, "bench", "127.0.0.1:0", &sets);
+            let addr = live_addr(&sb, &mut run, Duration::from_secs(60));
+            let crowd = hostile.then(|| keepsight_e2e::live_clients::hostile_crowd(&addr, 100));
+            let status = run.wait().unwrap();
+            drop(crowd);
+            let s = summary(&out);
+            assert_eq!(status.code(), Some(0), "{s}");
+            let c2c = &s["latency"]["capture_to_command"];
+            let mem = &s["memory"]["supervisor"]["rss_max_mb"];
+            rows.push(format!(
+                "| {pair} | {} | {:.3} | {:.3} | {} | {mem:.1} |",
+                if hostile { "100 hostile" } else { "none" },
+                c2c["p50_ms"].as_f64().unwrap(),
+                c2c["p99_ms"].as_f64().unwrap(),
+                c2c["count"],
+            ));
+        }
+    }
+    eprintln!(
+        "| pair | live clients | capture->command p50 ms | p99 ms | frames | supervisor RSS max MB |"
+    );
+    eprintln!("|---|---|---|---|---|---|");
+    for r in rows {
+        eprintln!("{r}");
+    }
 }

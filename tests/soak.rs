@@ -5,9 +5,12 @@
 //!
 //! Every run must end with a complete, parseable record that agrees with its exit code, leave
 //! no process and no shared memory behind, and the robot must never move on a command older
-//! than the plant's watchdog allows (checked live by an observer on `plant/state`).
+//! than the plant's watchdog allows (checked live by an observer on `plant/state`). Each run
+//! also serves `--live` to hostile WebSocket clients (`live_clients::harass`: crowds that
+//! subscribe to everything and stop reading, malformed messages): the supervisor's `VmRSS`
+//! must stay under 64 MiB and summary.json `live` must count them.
 
-use keepsight_e2e::{SHORT_START, Sandbox, processes_mentioning};
+use keepsight_e2e::{SHORT_START, Sandbox, live_clients, processes_mentioning};
 use keepsight_ipc::{Participant, RunNamespace, Subscriber, WaitInput, run_wait_loop};
 use keepsight_msgs::{PlantState, topics};
 use rand::rngs::StdRng;
@@ -30,6 +33,8 @@ const BRAKE_MS: f64 = 150.0;
 const SLACK_MS: f64 = 1.0 + 50.0;
 /// Longest a single run may take (the scenario needs ~17 s plus restarts and stops).
 const RUN_TIMEOUT: Duration = Duration::from_secs(120);
+/// The supervisor's resident memory bound with hostile `--live` clients (issue 25).
+const LIVE_RSS_LIMIT_KIB: u64 = 64 * 1024;
 
 /// What a fault does.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
@@ -198,6 +203,35 @@ fn summary_of(dir: &Path) -> serde_json::Value {
         .unwrap_or_default()
 }
 
+/// The `--live` server under hostile clients (`live_clients::harass`): the supervisor's
+/// memory stays bounded, and a finished run's summary.json counts the clients while the log
+/// lines about them stay within the rate limit (5 per 30 s window and one counting line).
+fn check_live(h: &live_clients::Harassment, s: &serde_json::Value) -> Vec<String> {
+    let mut problems = Vec::new();
+    if h.peak_rss_kib > LIVE_RSS_LIMIT_KIB {
+        problems.push(format!(
+            "supervisor VmRSS reached {} KiB with hostile live clients ({h:?})",
+            h.peak_rss_kib
+        ));
+    }
+    if s.is_null() || !h.found_server {
+        return problems;
+    }
+    let live = &s["live"];
+    let count = |k: &str| live[k].as_u64().unwrap_or(0);
+    if h.served + h.refused > 0 && count("clients_accepted") + count("clients_refused") == 0 {
+        problems.push(format!(
+            "summary.json live counts no client ({h:?}): {live}"
+        ));
+    }
+    let windows = s["wall_time_s"].as_f64().unwrap_or(0.0) / 30.0 + 2.0;
+    let lines = live["client_log_lines"].as_u64().unwrap_or(u64::MAX);
+    if lines as f64 > windows * 6.0 + 1.0 {
+        problems.push(format!("{lines} log lines about live clients: {live}"));
+    }
+    problems
+}
+
 /// Checks what one finished run left; returns the problems found.
 fn check_record(dir: &Path, exit: Option<i32>) -> Vec<String> {
     let mut problems = Vec::new();
@@ -345,6 +379,7 @@ fn soak_random_kills_and_stops() {
             // The link on loopback, with a hostile Zenoh peer on it for the whole run.
             .args(["--set", "link.enabled=true", "--set"])
             .arg(format!("link.listen=[\"tcp/127.0.0.1:{link_port}\"]"))
+            .args(["--live", "127.0.0.1:0"])
             .stdout(Stdio::null())
             .stderr(Stdio::piped())
             .spawn()
@@ -355,6 +390,11 @@ fn soak_random_kills_and_stops() {
             let base = sb.ipc.path().to_path_buf();
             let done = done.clone();
             std::thread::spawn(move || observe(base, sup, done))
+        };
+        // Hostile Foxglove clients for the whole run.
+        let harasser = {
+            let (base, done) = (sb.ipc.path().to_path_buf(), done.clone());
+            std::thread::spawn(move || live_clients::harass(base, sup as u32, &done))
         };
         let started = Instant::now();
         let intruder = keepsight_e2e::link_hosts::intruder(
@@ -420,6 +460,7 @@ fn soak_random_kills_and_stops() {
         done.store(true, Ordering::Relaxed);
         let (seen, violations) = observer.join().unwrap();
         let intrusion = stop_intruder(intruder);
+        let harassed = harasser.join().unwrap();
         states_checked += seen;
         let mut stderr = String::new();
         if let Some(mut e) = child.stderr.take() {
@@ -447,6 +488,7 @@ fn soak_random_kills_and_stops() {
         }
         problems.extend(violations.into_iter().take(3));
         problems.extend(check_intrusion(&intrusion, &dir));
+        problems.extend(check_live(&harassed, &summary_of(&dir)));
         std::thread::sleep(Duration::from_millis(200));
         let alive = processes_mentioning(&format!("run-{sup}-"));
         if !alive.is_empty() {
@@ -461,10 +503,14 @@ fn soak_random_kills_and_stops() {
         }
         let summary = summary_of(&dir);
         eprintln!(
-            "soak run {runs}: exit {exit:?}, converged {}, stop {}, {} states observed, faults {:?}",
+            "soak run {runs}: exit {exit:?}, converged {}, stop {}, {} states observed, live clients {} served {} refused {} garbage, supervisor VmRSS peak {} KiB, faults {:?}",
             summary["converged"],
             summary["stop_reason"],
             seen,
+            harassed.served,
+            harassed.refused,
+            harassed.garbage_sent,
+            harassed.peak_rss_kib,
             faults
                 .iter()
                 .map(|f| format!(
