@@ -135,8 +135,11 @@ fn link_outage(protocol: &str) {
         "{protocol}: link down {down_s:.3} s for a 1 s unplug; {s:#}",
         s = s["drive"]
     );
-    // motor.link_outage_s = 1 s, seen by the driver within its failure detection and reopen.
-    assert!((0.9..1.5).contains(&down_s), "{s:#}");
+    // motor.link_outage_s = 1 s, seen by the driver within its failure detection and reopen;
+    // an Arduino then resets when the driver opens the port again and boots for
+    // motor.emulator.boot_delay_ms (1 s in hil-arduino.toml).
+    let boot_s = if protocol == "arduino" { 1.0 } else { 0.0 };
+    assert!((0.9 + boot_s..1.5 + boot_s).contains(&down_s), "{s:#}");
     assert!(!s["drive"]["link_down_at_end"].as_bool().unwrap());
     let emulator_log = run.dir.join("logs/motor-emulator.log");
     assert_eq!(log_times_ns(&emulator_log, "link dropped").len(), 1);
