@@ -43,18 +43,17 @@ fn receiving_pipeline(sb: &Sandbox, port: u16) -> String {
     String::from_utf8(out.stdout).unwrap().trim().to_owned()
 }
 
-/// The world camera, started before the run (it waits for it); its stderr goes to a file.
+/// The world camera for `configs/paper.toml`, started before the run (it waits for it);
+/// its stderr goes to a file.
 fn start_world_camera(sb: &Sandbox, port: u16) -> (Child, PathBuf) {
+    start_world_camera_for(sb, "configs/paper.toml", port)
+}
+
+/// [`start_world_camera`] for the run of `config`.
+fn start_world_camera_for(sb: &Sandbox, config: &str, port: u16) -> (Child, PathBuf) {
     let log = sb.out.path().join("world-camera.log");
     let child = world_camera(sb)
-        .args([
-            "configs/paper.toml",
-            "--set",
-            REALTIME,
-            "--wait-s",
-            "60",
-            "--udp",
-        ])
+        .args([config, "--set", REALTIME, "--wait-s", "60", "--udp"])
         .arg(format!("127.0.0.1:{port}"))
         .stderr(std::fs::File::create(&log).unwrap())
         .spawn()
@@ -175,6 +174,50 @@ fn check_live_run(run: &RunResult, sent: u64) {
         .lines()
         .count();
     assert!(rows > 300, "latency.csv has {rows} lines");
+}
+
+#[test]
+fn a_live_camera_and_serial_motors_close_the_loop_together() {
+    // The whole path of a real robot without its hardware: frames from a live pipeline, the
+    // wheels behind keepsight-motor-driver on a pseudo-terminal (configs/hil-arduino.toml).
+    // The world renders the emulated robot's true pose (sim/truth), not the driver's
+    // odometry on plant/state.
+    let sb = Sandbox::new();
+    let port = free_udp_port();
+    let pipeline = receiving_pipeline(&sb, port);
+    let (mut world, world_log) = start_world_camera_for(&sb, "configs/hil-arduino.toml", port);
+    let args = live_camera_args(&pipeline);
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let run = sb.run("hil-live", "configs/hil-arduino.toml", &args);
+    let world_status = wait_exit(
+        &mut world,
+        Duration::from_secs(10),
+        "keepsight-world-camera",
+    );
+    let world_text = std::fs::read_to_string(&world_log).unwrap();
+    assert!(world_status.success(), "world camera: {world_text}");
+    assert!(
+        world_text.contains("rendering from sim/truth"),
+        "{world_text}"
+    );
+    run.assert_exit(0);
+    let s = run.summary();
+    println!(
+        "capture: {:#}\nframes_missed: {:#}",
+        s["capture"], s["frames_missed"]
+    );
+    assert_eq!(s["converged"], true, "{s:#}");
+    assert_eq!(s["capture"]["backend"], "gstreamer");
+    let rate = f64_at(&s, "/capture/rate_fps");
+    assert!((27.0..=33.0).contains(&rate), "capture rate {rate} fps");
+    let captured = f64_at(&s, "/frames_missed/captured") as u64;
+    assert!(captured <= frames_sent(&world_text), "{captured} captured");
+    assert!(
+        f64_at(&s, "/frames_missed/total") <= 0.05 * f64_at(&s, "/frames_missed/due"),
+        "{:#}",
+        s["frames_missed"]
+    );
+    assert!(sb.leftovers().is_empty(), "{:?}", sb.leftovers());
 }
 
 /// `keepsight run` with `args`; asserts exit 2 with one line naming every `needle`, and
