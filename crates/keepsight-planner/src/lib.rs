@@ -34,9 +34,14 @@ pub mod primitives;
 mod sample;
 mod square;
 mod synthesis;
+mod tracking;
 mod types;
 
 pub use sample::{PathSample, sample_path};
 pub use square::{SquareInput, SquarePlan, d_eff_rad, plan_for_square};
-pub use synthesis::{THROUGH, plan};
+pub use synthesis::{THROUGH, plan, plan_alternatives};
+pub use tracking::{
+    ShortestPathTracker, TrackerCommand, TrackerError, TrackerGoal, TrackerMeasurement,
+    TrackerParams, TrackerPhase,
+};
 pub use types::{DEFAULT_ZIGZAG_Q, Piece, Plan, PlanError, PlanInput, Point, zigzag_factor};

@@ -42,21 +42,49 @@ struct Candidate {
 /// windings Delta theta and 2 pi - Delta theta.
 pub fn plan(input: &PlanInput) -> Result<Plan, PlanError> {
     validate(input)?;
-    let (r_p, r_g) = (input.start.r_m(), input.goal.r_m());
-    let delta = (input.goal.theta_rad() - input.start.theta_rad()).rem_euclid(TAU);
-    let mut best: Option<Candidate> = None;
-    for (winding, angle_rad) in [(1.0, delta), (-1.0, TAU - delta)] {
-        for c in candidates(r_p, r_g, angle_rad, input.d_rad, input.r_min_m) {
-            let c = Candidate { winding, ..c };
-            if best.is_none_or(|b| c.length_m < b.length_m * (1.0 - 1e-12)) {
-                best = Some(c);
-            }
+    let best = all_candidates(input).into_iter().reduce(|b, c| {
+        if c.length_m < b.length_m * (1.0 - 1e-12) {
+            c
+        } else {
+            b
         }
-    }
+    });
     // Every angle has a candidate: monotone up to k ln(b/a), cusp above f(min(r_P, r_G))
     // (which is below k ln(b/a)) up to f(r_min), the arc or the landmark beyond.
     let best = best.ok_or(PlanError::NoPath)?;
     Ok(build(input, best))
+}
+
+/// Every candidate [`plan`] chooses from (monotone, cusp, boundary arc or through, for
+/// each winding), built, shortest first: the first is [`plan`]'s answer (up to ties). A
+/// tracker uses the others to keep its word and winding while a different one is only
+/// marginally shorter (docs/control.md §9).
+pub fn plan_alternatives(input: &PlanInput) -> Result<Vec<Plan>, PlanError> {
+    validate(input)?;
+    let mut plans: Vec<Plan> = all_candidates(input)
+        .into_iter()
+        .map(|c| build(input, c))
+        .collect();
+    if plans.is_empty() {
+        return Err(PlanError::NoPath);
+    }
+    plans.sort_by(|a, b| a.length_m.total_cmp(&b.length_m));
+    Ok(plans)
+}
+
+/// The candidates of both windings, in the order winding +1 then -1.
+fn all_candidates(input: &PlanInput) -> Vec<Candidate> {
+    let (r_p, r_g) = (input.start.r_m(), input.goal.r_m());
+    let delta = (input.goal.theta_rad() - input.start.theta_rad()).rem_euclid(TAU);
+    let mut out = Vec::new();
+    for (winding, angle_rad) in [(1.0, delta), (-1.0, TAU - delta)] {
+        out.extend(
+            candidates(r_p, r_g, angle_rad, input.d_rad, input.r_min_m)
+                .into_iter()
+                .map(|c| Candidate { winding, ..c }),
+        );
+    }
+    out
 }
 
 fn candidates(r_p: f64, r_g: f64, angle_rad: f64, d_rad: f64, r_min_m: f64) -> Vec<Candidate> {

@@ -3,6 +3,7 @@
 #![allow(dead_code)]
 
 pub mod lattice;
+pub mod sim;
 
 use keepsight_planner::{Plan, PlanInput, Point, THROUGH, sample_path, zigzag_factor};
 
