@@ -275,6 +275,8 @@ fn jpeg_announcing(width: u16, height: u16) -> Vec<u8> {
 }
 
 /// Runs `cmd` to its end; (exit code, stderr, peak resident memory in KiB).
+// The child is reaped by wait4 (for its rusage), which clippy cannot see.
+#[allow(clippy::zombie_processes)]
 fn run_measured(cmd: &mut std::process::Command) -> (Option<i32>, String, i64) {
     use std::io::Read;
     let mut child = cmd

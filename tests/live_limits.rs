@@ -103,10 +103,10 @@ fn beyond_max_clients_one_is_refused_and_a_client_that_stops_reading_does_not_ho
     let start = Instant::now();
     let mut seconds_with_frames = [false; 5];
     while start.elapsed() < Duration::from_secs(5) {
-        if let Message::Binary(b) = good.read().unwrap() {
-            if b[0] == 1 {
-                seconds_with_frames[start.elapsed().as_secs().min(4) as usize] = true;
-            }
+        if let Message::Binary(b) = good.read().unwrap()
+            && b[0] == 1
+        {
+            seconds_with_frames[start.elapsed().as_secs().min(4) as usize] = true;
         }
     }
     assert!(

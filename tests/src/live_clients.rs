@@ -18,8 +18,8 @@ use tungstenite::client::IntoClientRequest;
 use tungstenite::protocol::CloseFrame;
 use tungstenite::{Message, WebSocket};
 
-/// A client's socket.
-pub type Socket = WebSocket<TcpStream>;
+/// A client's socket (boxed: it is large, and hostile crowds hold hundreds).
+pub type Socket = Box<WebSocket<TcpStream>>;
 
 /// The `--live` address of the sandbox's one run, from `keepsight ls --json`, once it is
 /// there (panics after `timeout`, or when the run ends first).
@@ -79,7 +79,7 @@ pub fn try_connect(addr: &str) -> Result<Connected, String> {
                         .iter()
                         .map(|c| (c.id, c.topic.to_string()))
                         .collect();
-                    return Ok(Connected::Served(ws, channels));
+                    return Ok(Connected::Served(Box::new(ws), channels));
                 }
             }
             Ok(_) => {}

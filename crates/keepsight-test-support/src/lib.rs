@@ -241,10 +241,11 @@ mod tests {
             };
             if kind.is_dir() && entry.file_name() != "target" {
                 visit_rs_files(&path, visit);
-            } else if kind.is_file() && path.extension().is_some_and(|e| e == "rs") {
-                if let Ok(text) = std::fs::read_to_string(&path) {
-                    visit(&path, &text);
-                }
+            } else if kind.is_file()
+                && path.extension().is_some_and(|e| e == "rs")
+                && let Ok(text) = std::fs::read_to_string(&path)
+            {
+                visit(&path, &text);
             }
         }
     }

@@ -31,7 +31,7 @@ fn the_pid_frame_is_33_ms() {
     // `const int PID_INTERVAL = 1000 / PID_RATE;` with PID_RATE 30.
     assert_eq!(PID_INTERVAL_MS, 33);
     assert!((ticks_per_frame(1000.0) - 33.0).abs() < 1e-12);
-    assert!((counts_per_s(100.0) - 3030.303_030_303).abs() < 1e-6);
+    assert!((counts_per_s(100.0) - 3_030.303_030_303).abs() < 1e-6);
 }
 
 #[test]
