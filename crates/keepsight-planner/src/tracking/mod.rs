@@ -3,9 +3,11 @@
 //! image bearing onto the bearing the current segment holds. Pure f64 logic: the caller
 //! supplies the measurement and applies the (v, omega) command.
 
+mod law;
 mod params;
 mod segment;
 mod tracker;
+mod words;
 
 pub use params::{
     TrackerCommand, TrackerError, TrackerGoal, TrackerMeasurement, TrackerParams, TrackerPhase,

@@ -15,6 +15,10 @@ pub struct TrackerParams {
     /// Inner radius r_min of the planner, metres, > 0: the path through the landmark that
     /// is the infimum with r_min = 0 beyond Theta(D) cannot be driven.
     pub r_min_m: f64,
+    /// The planner's cone is D - plan_slack while the tracker holds D on every T, radians
+    /// (>= 0, < D): the slack absorbs lags and measurement noise, so that the goal never
+    /// falls just outside the reachable cone and forces an extra cusp.
+    pub plan_slack_rad: f64,
     /// Largest zigzag ratio q of the boundary arc (see [`crate::PlanInput::zigzag_q`]).
     pub zigzag_q: f64,
     /// Control period: each command is held this long (zero-order hold), seconds. The law
@@ -33,6 +37,8 @@ pub struct TrackerParams {
     pub omega_max_radps: f64,
     /// Smallest |omega| of the final rotation, rad/s.
     pub omega_min_radps: f64,
+    /// Largest rate at which |v| grows (from 0 after every stop), m/s^2.
+    pub accel_max_mps2: f64,
     /// Within this path length of the next stop (a cusp, a zigzag's turn or the goal) the
     /// speed falls linearly, v = v_max s / slow_radius, metres.
     pub slow_radius_m: f64,
@@ -41,13 +47,23 @@ pub struct TrackerParams {
     pub rotate_first_rad: f64,
     /// A stop (cusp) closer than this along the path counts as reached, metres.
     pub stop_tolerance_m: f64,
+    /// When the plan is a single S or T ending at the goal and shorter than this, the
+    /// tracker stops replanning and drives the chord to the goal from the position averaged
+    /// since (near the goal, position noise would swing the replanned direction), metres.
+    pub terminal_m: f64,
     /// The goal position is reached when the measured distance to it is below this, metres.
     pub position_tolerance_m: f64,
-    /// The goal heading is reached when |psi - psi_g| is below this, radians.
+    /// The goal heading is reached when |psi - psi_g| has been below this for
+    /// `settle_periods` periods in a row, radians.
     pub heading_tolerance_rad: f64,
+    /// Periods in a row the heading must stay within its tolerance.
+    pub settle_periods: u32,
     /// After a reversal at radius r the new direction is kept until r has moved by this
-    /// fraction of it (0.02: 2 %), whatever the replanned path says.
+    /// fraction of it (0.02: 2 %), whatever the replanned path says, unless the stop the
+    /// plan announced has been reached.
     pub direction_hysteresis: f64,
+    /// ... and by at least this much (a few standard deviations of the noise on r), metres.
+    pub hysteresis_min_m: f64,
     /// The word and winding are kept while their candidate is at most this fraction longer
     /// than the shortest one.
     pub word_hysteresis: f64,
@@ -55,14 +71,17 @@ pub struct TrackerParams {
 
 impl TrackerParams {
     /// Defaults for FOV half-angle `d_rad` and inner radius `r_min_m`: period 1/30 s (a
-    /// 30 Hz camera), k_phi 4/s, k_psi
-    /// 2/s, v 0.3 m/s (at least 3 mm/s), omega 1 rad/s (at least 0.02 rad/s), slow-down
-    /// within 0.1 m of a stop, rotate first above 3 deg, stops within 0.5 mm, goal within
-    /// 1 mm and 0.1 deg, direction hysteresis 2 %, word hysteresis 0.5 %, zigzag q 1.15.
+    /// 30 Hz camera), plan slack 0.3 deg, k_phi 4/s, k_psi 2/s, v 0.3 m/s (at least
+    /// 3 mm/s, accelerating at 0.5 m/s^2), omega 1 rad/s (at least 0.02 rad/s), slow-down
+    /// within 0.1 m of a stop, rotate first above 3 deg, stops within 0.5 mm, the last
+    /// 5 cm driven as a chord, goal within 1 mm and 0.2 deg (3 periods), direction hysteresis
+    /// 2 % (at least 5 mm),
+    /// word hysteresis 0.5 %, zigzag q 1.15.
     pub fn new(d_rad: f64, r_min_m: f64) -> Self {
         Self {
             d_rad,
             r_min_m,
+            plan_slack_rad: 0.3f64.to_radians(),
             zigzag_q: DEFAULT_ZIGZAG_Q,
             period_s: 1.0 / 30.0,
             k_phi_per_s: 4.0,
@@ -71,12 +90,16 @@ impl TrackerParams {
             v_min_mps: 0.003,
             omega_max_radps: 1.0,
             omega_min_radps: 0.02,
+            accel_max_mps2: 0.5,
             slow_radius_m: 0.1,
             rotate_first_rad: 3f64.to_radians(),
             stop_tolerance_m: 5e-4,
+            terminal_m: 0.05,
             position_tolerance_m: 1e-3,
-            heading_tolerance_rad: 0.1f64.to_radians(),
+            heading_tolerance_rad: 0.2f64.to_radians(),
+            settle_periods: 3,
             direction_hysteresis: 0.02,
+            hysteresis_min_m: 5e-3,
             word_hysteresis: 0.005,
         }
     }
@@ -93,6 +116,8 @@ impl TrackerParams {
             ("v_min_mps", self.v_min_mps),
             ("omega_max_radps", self.omega_max_radps),
             ("omega_min_radps", self.omega_min_radps),
+            ("accel_max_mps2", self.accel_max_mps2),
+            ("terminal_m", self.terminal_m),
             ("slow_radius_m", self.slow_radius_m),
             ("rotate_first_rad", self.rotate_first_rad),
             ("stop_tolerance_m", self.stop_tolerance_m),
@@ -100,7 +125,9 @@ impl TrackerParams {
             ("heading_tolerance_rad", self.heading_tolerance_rad),
         ];
         let non_negative = [
+            ("plan_slack_rad", self.plan_slack_rad),
             ("direction_hysteresis", self.direction_hysteresis),
+            ("hysteresis_min_m", self.hysteresis_min_m),
             ("word_hysteresis", self.word_hysteresis),
         ];
         for (name, value) in positive {
@@ -117,6 +144,12 @@ impl TrackerParams {
             return Err(TrackerError::Parameter {
                 name: "d_rad",
                 value: self.d_rad,
+            });
+        }
+        if self.plan_slack_rad >= self.d_rad {
+            return Err(TrackerError::Parameter {
+                name: "plan_slack_rad (not below d_rad)",
+                value: self.plan_slack_rad,
             });
         }
         if !(self.zigzag_q.is_finite() && self.zigzag_q > 1.0) {

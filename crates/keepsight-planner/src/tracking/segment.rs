@@ -18,6 +18,10 @@ pub(crate) struct Segment {
     pub to_stop_m: f64,
     /// On the boundary arc: the radius of its zigzags' outer turn q r_min, metres.
     pub arc_outer_m: Option<f64>,
+    /// On an S: the distance of its line from the landmark, metres (0 on a T).
+    pub d_m: f64,
+    /// Whether this piece is the plan's last (it ends at the goal).
+    pub last: bool,
 }
 
 /// The segment of `plan` the robot at radius `r_m` is on. A first piece shorter than
@@ -40,6 +44,7 @@ pub(crate) fn current_segment(plan: &Plan, r_m: f64, stop_tolerance_m: f64) -> O
     }
     let rest = pieces.get(i..)?;
     let first = rest.first()?;
+    let last = rest.len() == 1;
     let to_next_cusp_m: f64 = rest
         .iter()
         .take_while(|p| !matches!(p, Piece::Cusp { .. } | Piece::BoundaryArc { .. }))
@@ -52,6 +57,8 @@ pub(crate) fn current_segment(plan: &Plan, r_m: f64, stop_tolerance_m: f64) -> O
             straight: true,
             to_stop_m: to_next_cusp_m,
             arc_outer_m: None,
+            d_m,
+            last,
         },
         Piece::Spiral { r0_m, r_end_m, .. } => Segment {
             s_v: if r_end_m < r0_m { 1.0 } else { -1.0 },
@@ -59,6 +66,8 @@ pub(crate) fn current_segment(plan: &Plan, r_m: f64, stop_tolerance_m: f64) -> O
             straight: false,
             to_stop_m: to_next_cusp_m,
             arc_outer_m: None,
+            d_m: 0.0,
+            last,
         },
         Piece::BoundaryArc {
             r_min_m, zigzag_q, ..
@@ -69,10 +78,27 @@ pub(crate) fn current_segment(plan: &Plan, r_m: f64, stop_tolerance_m: f64) -> O
             straight: false,
             to_stop_m: (zigzag_q - 1.0) * r_min_m / d_rad.cos(),
             arc_outer_m: Some(zigzag_q * r_min_m),
+            d_m: 0.0,
+            last,
         },
         Piece::Cusp { .. } => return None,
     };
     Some(segment)
+}
+
+impl Segment {
+    /// The T of direction `s_v` at the bearing `beta_rad`, `to_stop_m` from its stop.
+    pub(crate) fn spiral(s_v: f64, beta_rad: f64, to_stop_m: f64) -> Self {
+        Self {
+            s_v,
+            beta_rad,
+            straight: false,
+            to_stop_m,
+            arc_outer_m: None,
+            d_m: 0.0,
+            last: false,
+        }
+    }
 }
 
 #[cfg(test)]

@@ -2,72 +2,43 @@
 //! landmark's image bearing onto the current segment's, rotate at cusps, keep direction
 //! and word against noise, finish with the goal heading (docs/control.md §9).
 
-use std::f64::consts::{PI, TAU};
-
-use crate::synthesis::plan_alternatives;
+use crate::synthesis::{plan, plan_alternatives};
+use crate::tracking::law::{final_rotation, servo};
 use crate::tracking::params::{
     TrackerCommand, TrackerError, TrackerGoal, TrackerMeasurement, TrackerParams, TrackerPhase,
 };
 use crate::tracking::segment::{Segment, current_segment};
-use crate::types::{Plan, PlanInput, Point};
+use crate::tracking::words::{Class, choose};
+use crate::types::{PlanInput, Point};
 
-/// The word class a plan belongs to, with its winding: what word hysteresis keeps.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Class {
-    /// No cusp (S, ST, TS, T).
-    Monotone,
-    /// One cusp, no arc.
-    Cusp,
-    /// The boundary arc at r_min.
-    Arc,
-    /// Through the landmark (never kept: it cannot be driven).
-    Through,
-}
-
-fn class_of(plan: &Plan) -> (Class, bool) {
-    let class = if plan.word == crate::THROUGH {
-        Class::Through
-    } else if plan.word.contains('A') {
-        Class::Arc
-    } else if plan.word.contains('*') {
-        Class::Cusp
-    } else {
-        Class::Monotone
-    };
-    (class, plan.winding > 0.0)
-}
-
-/// Wraps an angle to (-pi, pi].
-fn wrap_rad(a: f64) -> f64 {
-    let w = (a + PI).rem_euclid(TAU) - PI;
-    if w <= -PI { w + TAU } else { w }
+/// The terminal approach (docs/control.md §9.5): the chord to the goal from the position
+/// averaged over the measurements since it began, each carried forward by dead reckoning
+/// on the commanded v and the measured heading.
+#[derive(Debug, Clone, Copy)]
+struct Terminal {
+    s_v: f64,
+    /// Dead-reckoned displacement since the terminal began, metres.
+    dead_m: (f64, f64),
+    /// Sum over the samples of (measured position - dead-reckoned displacement then).
+    sum_m: (f64, f64),
+    samples: u32,
 }
 
 /// Tracks the shortest path that keeps the landmark in view with image features
-/// (docs/control.md §9): each [`ShortestPathTracker::step`] replans from the measured
-/// (r, theta), reads the current segment's direction s_v and bearing beta (asin(d / r) on
-/// S, D on T), and servos the image bearing phi onto phi_des = winding s_v beta with
+/// (docs/control.md §9). Each [`ShortestPathTracker::step`] replans from the measured
+/// (r, theta) with the cone D - slack, reads the current segment's direction s_v and
+/// bearing beta (asin(d / r) on S, D on T) and servos the image bearing phi onto
+/// phi_des = winding s_v beta with
 ///
-///   omega = v (sin phi - [S] sin phi_des) / r + k_phi (phi - phi_des).
+///   omega = v (sin phi - [S] sin phi_des) / r + k_phi (phi - phi_des),
 ///
-/// Kinematics (docs/control.md §1.2): r' = -v cos phi, theta' = (v / r) sin phi and
-/// phi' = theta' - omega = v sin phi / r - omega. On a T the bearing to hold is constant,
-/// so the law gives phi' = -k_phi (phi - phi_des); on an S at distance d the bearing to
-/// hold is phi_des = ±asin(d / r), whose rate along the line is
-/// phi_des' = ±d v cos phi / (r^2 cos beta) = v sin phi_des / r (to first order in the
-/// error), and the law's extra -v sin phi_des / r term feeds it forward: again
-/// (phi - phi_des)' = -k_phi (phi - phi_des), and on the line omega = 0. theta' has the
-/// sign of v sin phi, so the path turns in the winding's direction iff
-/// sign(phi_des) = winding s_v.
-///
-/// v is s_v v_max, falling linearly within the slow-down radius of the next stop (a cusp,
-/// a zigzag's turn, the goal) to at least v_min, scaled by 1 - |phi - phi_des| /
-/// rotate_first and zero above it (rotate first, e.g. at a cusp). Hysteresis: after a
-/// reversal at radius r_rev the new direction is kept until |r - r_rev| reaches
-/// `direction_hysteresis` r_rev (on the boundary arc: until the zigzag's outer radius
-/// q r_min), driving the T of that direction; the word class and winding are kept while
-/// their candidate is within `word_hysteresis` of the shortest. At the goal position it
-/// rotates in place to the goal heading, then stays Done.
+/// from phi' = v sin(phi) / r - omega (the derivation is at the servo law,
+/// docs/control.md §9.3). Hysteresis: after a reversal at radius r_rev the new direction
+/// is kept until |r - r_rev| reaches `direction_hysteresis` r_rev (on the boundary arc:
+/// until the zigzag's outer radius), never inside r_min; a reversal is taken only if the
+/// plan with the full cone D asks for it too; the word class and winding are kept while
+/// within `word_hysteresis` of the shortest. Near the goal the last piece is frozen; at
+/// the goal it rotates in place to the goal heading, then stays Done.
 #[derive(Debug, Clone)]
 pub struct ShortestPathTracker {
     params: TrackerParams,
@@ -78,11 +49,16 @@ pub struct ShortestPathTracker {
     r_reversal_m: f64,
     /// |r - r_rev| within which the direction is kept, metres.
     band_m: f64,
-    /// Word class and winding of the plan followed.
-    class: Option<(Class, bool)>,
+    class: Option<Class>,
     word: String,
     reversals: u32,
     phi_des_rad: f64,
+    v_prev_mps: f64,
+    /// Path length to the stop the last plan agreeing with s_v announced, less what was
+    /// driven since (dead reckoning), metres.
+    to_planned_stop_m: f64,
+    terminal: Option<Terminal>,
+    settled: u32,
 }
 
 impl ShortestPathTracker {
@@ -99,6 +75,10 @@ impl ShortestPathTracker {
             word: String::new(),
             reversals: 0,
             phi_des_rad: 0.0,
+            v_prev_mps: 0.0,
+            to_planned_stop_m: f64::INFINITY,
+            terminal: None,
+            settled: 0,
         })
     }
 
@@ -112,7 +92,7 @@ impl ShortestPathTracker {
         self.phase
     }
 
-    /// The word of the plan followed at the last step ("" before the first).
+    /// The word of the plan followed at the last replanning ("" before the first).
     pub fn word(&self) -> &str {
         &self.word
     }
@@ -122,7 +102,7 @@ impl ShortestPathTracker {
         self.reversals
     }
 
-    /// The bearing phi_des the last step servoed to, radians.
+    /// The bearing the last step servoed to (phi_t in the final rotation), radians.
     pub fn phi_des_rad(&self) -> f64 {
         self.phi_des_rad
     }
@@ -133,18 +113,11 @@ impl ShortestPathTracker {
         m: &TrackerMeasurement,
         goal: &TrackerGoal,
     ) -> Result<TrackerCommand, TrackerError> {
-        if ![m.r_m, m.theta_rad, m.phi_rad]
-            .iter()
-            .all(|x| x.is_finite())
-            || m.r_m <= 0.0
-        {
+        let finite = |xs: [f64; 3]| xs.iter().all(|x| x.is_finite());
+        if !finite([m.r_m, m.theta_rad, m.phi_rad]) || m.r_m <= 0.0 {
             return Err(TrackerError::Input("measurement"));
         }
-        if ![goal.r_m, goal.theta_rad, goal.psi_rad]
-            .iter()
-            .all(|x| x.is_finite())
-            || goal.r_m <= 0.0
-        {
+        if !finite([goal.r_m, goal.theta_rad, goal.psi_rad]) || goal.r_m <= 0.0 {
             return Err(TrackerError::Input("goal"));
         }
         let p = self.params;
@@ -154,128 +127,184 @@ impl ShortestPathTracker {
         let here = Point::from_polar(m.r_m, m.theta_rad);
         let there = Point::from_polar(goal.r_m, goal.theta_rad);
         let distance_m = (here.x_m - there.x_m).hypot(here.y_m - there.y_m);
-        if self.phase == TrackerPhase::FinalHeading || distance_m <= p.position_tolerance_m {
+        if self.phase == TrackerPhase::FinalHeading {
             return Ok(self.final_heading(m, goal));
         }
-        // Replan from the measured position (on r_min if the robot is just inside it).
-        let start = Point::from_polar(m.r_m.max(p.r_min_m * (1.0 + 1e-9)), m.theta_rad);
-        let input = PlanInput {
-            start,
+        // On the terminal chord only the averaged distance counts.
+        if let Some(t) = self.terminal {
+            return Ok(self.drive_terminal(t, m, goal));
+        }
+        if distance_m <= p.position_tolerance_m {
+            return Ok(self.final_heading(m, goal));
+        }
+        let input = |d_rad| PlanInput {
+            // On r_min if the robot is just inside it.
+            start: Point::from_polar(m.r_m.max(p.r_min_m * (1.0 + 1e-9)), m.theta_rad),
             goal: there,
-            d_rad: p.d_rad,
+            d_rad,
             r_min_m: p.r_min_m,
             zigzag_q: p.zigzag_q,
         };
-        let plan = self.choose(plan_alternatives(&input)?);
-        let Some(planned) = current_segment(&plan, m.r_m, p.stop_tolerance_m) else {
+        let chosen = choose(
+            plan_alternatives(&input(p.d_rad - p.plan_slack_rad))?,
+            self.class,
+            p.word_hysteresis,
+        );
+        self.class = Some(Class::of(&chosen));
+        self.word.clone_from(&chosen.word);
+        let Some(planned) = current_segment(&chosen, m.r_m, p.stop_tolerance_m) else {
             return Ok(self.final_heading(m, goal));
         };
-        let mut seg = self.hysteresis(planned, m.r_m);
-        let slow = (seg.to_stop_m / p.slow_radius_m).min(1.0);
-        let speed_mps = (p.v_max_mps * slow).max(p.v_min_mps);
-        // r' = -v cos(phi): where the hold ends, and where its middle is.
-        let dr_hold_m = seg.s_v * speed_mps * m.phi_rad.cos() * p.period_s;
-        if seg.straight && seg.s_v > 0.0 {
-            // d = r sin(beta); the S meets its T where d / r = sin D: hold the T already
-            // if that happens within this period.
-            let r_end_m = (m.r_m - dr_hold_m).max(f64::MIN_POSITIVE);
-            if m.r_m * seg.beta_rad.sin() >= r_end_m * p.d_rad.sin() {
-                seg.beta_rad = p.d_rad;
-                seg.straight = false;
+        let (mut seg, mut winding, mut d_plan_rad) = (planned, chosen.winding, chosen.d_rad);
+        self.to_planned_stop_m -= self.v_prev_mps.abs() * p.period_s;
+        match self.s_v {
+            None => self.set_direction(planned, m.r_m),
+            Some(s_v) if s_v == planned.s_v => self.to_planned_stop_m = planned.to_stop_m,
+            Some(s_v) => {
+                let moved_m = (m.r_m - self.r_reversal_m).abs();
+                let at_inner = s_v > 0.0 && m.r_m <= p.r_min_m + p.stop_tolerance_m;
+                // Once the announced stop is reached, only the noise floor holds.
+                let band_m = if self.to_planned_stop_m <= p.stop_tolerance_m {
+                    self.band_m.min(p.hysteresis_min_m)
+                } else {
+                    self.band_m
+                };
+                if moved_m < band_m && !at_inner {
+                    // Held: the T of the current direction, up to the band's end.
+                    let left_m = (band_m - moved_m) / p.d_rad.cos();
+                    seg = Segment::spiral(s_v, p.d_rad, left_m);
+                } else {
+                    // A reversal is asked for; if the plan with the full cone D goes on,
+                    // the slack covers the lag: follow that plan.
+                    let full = plan(&input(p.d_rad))?;
+                    match current_segment(&full, m.r_m, p.stop_tolerance_m)
+                        .filter(|fs| fs.s_v == s_v && !at_inner)
+                    {
+                        Some(fs) => (seg, winding, d_plan_rad) = (fs, full.winding, full.d_rad),
+                        None => {
+                            self.reversals += 1;
+                            self.set_direction(planned, m.r_m);
+                        }
+                    }
+                }
             }
         }
-        let phi_des_rad = plan.winding * seg.s_v * seg.beta_rad;
-        self.phi_des_rad = phi_des_rad;
-        let e_rad = wrap_rad(m.phi_rad - phi_des_rad);
-        let align = (1.0 - e_rad.abs() / p.rotate_first_rad).max(0.0);
-        let v_mps = seg.s_v * speed_mps * align;
-        let omega_radps = if seg.straight {
-            v_mps * (m.phi_rad.sin() - phi_des_rad.sin()) / m.r_m
-        } else {
-            let r_mid_m = (m.r_m - 0.5 * align * dr_hold_m).max(0.5 * m.r_m);
-            v_mps * m.phi_rad.sin() / r_mid_m
-        } + p.k_phi_per_s * e_rad;
-        // Saturate omega, scaling v with it (the curvature stays).
-        let scale = (p.omega_max_radps / omega_radps.abs()).min(1.0);
-        let phase = if align > 0.0 {
-            TrackerPhase::Driving
-        } else {
-            TrackerPhase::Rotating
-        };
-        Ok(self.command(v_mps * scale, omega_radps * scale, phase))
-    }
-
-    /// The plan to follow among the alternatives (shortest first): the one of the current
-    /// word class and winding if it is within the word hysteresis of the shortest.
-    fn choose(&mut self, mut plans: Vec<Plan>) -> Plan {
-        let best_m = plans[0].length_m;
-        let limit_m = best_m * (1.0 + self.params.word_hysteresis);
-        let keep = self.class.and_then(|c| {
-            plans
-                .iter()
-                .position(|q| class_of(q) == c && c.0 != Class::Through && q.length_m <= limit_m)
-        });
-        let plan = plans.swap_remove(keep.unwrap_or(0));
-        self.class = Some(class_of(&plan));
-        self.word.clone_from(&plan.word);
-        plan
-    }
-
-    /// Direction hysteresis: the planned segment, or the T of the current direction while
-    /// a reversal is held back.
-    fn hysteresis(&mut self, planned: Segment, r_m: f64) -> Segment {
-        let p = self.params;
-        let Some(s_v) = self.s_v else {
-            self.set_direction(planned, r_m);
-            return planned;
-        };
-        if planned.s_v == s_v {
-            return planned;
+        if !seg.straight {
+            seg.beta_rad = p.d_rad;
         }
-        let moved_m = (r_m - self.r_reversal_m).abs();
-        if moved_m < self.band_m {
-            return Segment {
-                s_v,
-                beta_rad: p.d_rad,
-                straight: false,
-                to_stop_m: (self.band_m - moved_m) / p.d_rad.cos(),
-                arc_outer_m: None,
+        if seg.last && seg.to_stop_m <= p.terminal_m && seg.s_v == planned.s_v {
+            let t = Terminal {
+                s_v: seg.s_v,
+                dead_m: (0.0, 0.0),
+                sum_m: (0.0, 0.0),
+                samples: 0,
             };
+            self.terminal = Some(t);
+            return Ok(self.drive_terminal(t, m, goal));
         }
-        self.reversals += 1;
-        self.set_direction(planned, r_m);
-        planned
+        Ok(self.drive(seg, winding, d_plan_rad, m))
     }
 
     fn set_direction(&mut self, seg: Segment, r_m: f64) {
         self.s_v = Some(seg.s_v);
+        self.to_planned_stop_m = seg.to_stop_m;
         self.r_reversal_m = r_m;
+        // A zigzag leg of the arc runs out to q r_min, but never less than the hysteresis
+        // (the plan's last zigzags shrink with the angle left; below the noise they would
+        // only rotate in place; the surplus angle is harmless).
+        let hysteresis_m =
+            (self.params.direction_hysteresis * r_m).max(self.params.hysteresis_min_m);
         self.band_m = match seg.arc_outer_m {
-            Some(outer_m) => (outer_m - r_m).max(0.0),
-            None => self.params.direction_hysteresis * r_m,
+            Some(outer_m) => (outer_m - r_m).max(hysteresis_m),
+            None => hysteresis_m,
         };
+        if seg.arc_outer_m.is_some() {
+            self.to_planned_stop_m = self.band_m / self.params.d_rad.cos();
+        }
     }
 
-    /// Rotation in place to the goal heading: psi = pi + theta - phi, so
-    /// psi - psi_g = phi_t - phi with phi_t = wrap(pi + theta - psi_g), and at rest
-    /// phi' = -omega: omega = k_psi (phi - phi_t), at least omega_min in magnitude.
-    fn final_heading(&mut self, m: &TrackerMeasurement, goal: &TrackerGoal) -> TrackerCommand {
+    fn drive(
+        &mut self,
+        seg: Segment,
+        winding: f64,
+        d_plan_rad: f64,
+        m: &TrackerMeasurement,
+    ) -> TrackerCommand {
+        let s = servo(&self.params, seg, winding, d_plan_rad, m, self.v_prev_mps);
+        self.phi_des_rad = s.phi_des_rad;
+        let phase = if s.rotating {
+            TrackerPhase::Rotating
+        } else {
+            TrackerPhase::Driving
+        };
+        self.command(s.v_mps, s.omega_radps, phase)
+    }
+
+    /// The terminal approach: the S from the averaged position p to the goal g (its line at
+    /// distance d = |p x (g - p)| / |g - p|, bearing asin(d / |p|) at most D, winding the
+    /// sign of p x g), until the averaged remaining distance along the direction of travel
+    /// is below the position tolerance. Over the last few centimetres the chord is within
+    /// a fraction of a millimetre of the planned S or T.
+    fn drive_terminal(
+        &mut self,
+        mut t: Terminal,
+        m: &TrackerMeasurement,
+        goal: &TrackerGoal,
+    ) -> TrackerCommand {
         let p = self.params;
-        let phi_target_rad = wrap_rad(PI + m.theta_rad - goal.psi_rad);
+        let psi_rad = std::f64::consts::PI + m.theta_rad - m.phi_rad;
+        if t.samples > 0 {
+            let step_m = self.v_prev_mps * p.period_s;
+            t.dead_m.0 += step_m * psi_rad.cos();
+            t.dead_m.1 += step_m * psi_rad.sin();
+        }
+        let here = Point::from_polar(m.r_m, m.theta_rad);
+        t.sum_m.0 += here.x_m - t.dead_m.0;
+        t.sum_m.1 += here.y_m - t.dead_m.1;
+        t.samples += 1;
+        self.terminal = Some(t);
+        let n = f64::from(t.samples);
+        let (x, y) = (t.sum_m.0 / n + t.dead_m.0, t.sum_m.1 / n + t.dead_m.1);
+        let g = Point::from_polar(goal.r_m, goal.theta_rad);
+        let (dx, dy) = (g.x_m - x, g.y_m - y);
+        // Remaining distance along the direction of travel s_v (cos psi, sin psi).
+        let along_m = t.s_v * (dx * psi_rad.cos() + dy * psi_rad.sin());
+        let chord_m = dx.hypot(dy);
+        if along_m <= p.position_tolerance_m || chord_m <= p.position_tolerance_m {
+            return self.final_heading(m, goal);
+        }
+        let cross_m2 = x * dy - y * dx;
+        let d_m = cross_m2.abs() / chord_m;
+        let r_m = x.hypot(y);
+        let seg = Segment {
+            straight: true,
+            d_m,
+            ..Segment::spiral(t.s_v, (d_m / r_m.max(d_m)).asin().min(p.d_rad), chord_m)
+        };
+        let winding = if x * g.y_m - y * g.x_m >= 0.0 {
+            1.0
+        } else {
+            -1.0
+        };
+        // No S-to-T switch on the last piece: it ends at the goal.
+        self.drive(seg, winding, std::f64::consts::FRAC_PI_2, m)
+    }
+
+    /// Rotation in place to the goal heading; Done once within the tolerance for
+    /// `settle_periods` periods in a row.
+    fn final_heading(&mut self, m: &TrackerMeasurement, goal: &TrackerGoal) -> TrackerCommand {
+        let (omega_radps, phi_target_rad, within) = final_rotation(&self.params, m, goal.psi_rad);
         self.phi_des_rad = phi_target_rad;
-        let e_rad = wrap_rad(m.phi_rad - phi_target_rad);
-        if e_rad.abs() <= p.heading_tolerance_rad {
+        self.settled = if within { self.settled + 1 } else { 0 };
+        if self.settled >= self.params.settle_periods {
             return self.command(0.0, 0.0, TrackerPhase::Done);
         }
-        let omega_radps = e_rad.signum()
-            * (p.k_psi_per_s * e_rad.abs())
-                .max(p.omega_min_radps)
-                .min(p.omega_max_radps);
         self.command(0.0, omega_radps, TrackerPhase::FinalHeading)
     }
 
     fn command(&mut self, v_mps: f64, omega_radps: f64, phase: TrackerPhase) -> TrackerCommand {
         self.phase = phase;
+        self.v_prev_mps = v_mps;
         TrackerCommand {
             v_mps,
             omega_radps,

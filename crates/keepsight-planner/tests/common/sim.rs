@@ -79,10 +79,8 @@ pub struct Run {
     pub reversals: u32,
     /// Scenario time, seconds.
     pub time_s: f64,
-    /// The tracker's word at the first step.
-    pub first_word: String,
-    /// debug
-    pub at_max_phi: (f64, f64, String, f64, f64),
+    /// The tracker's count of its own direction reversals.
+    pub tracker_reversals: u32,
 }
 
 fn gaussian(rng: &mut StdRng) -> f64 {
@@ -123,12 +121,11 @@ pub fn run(params: TrackerParams, start: Pose, goal: TrackerGoal, noise: Option<
         driven_m: 0.0,
         reversals: 0,
         time_s: 0.0,
-        first_word: String::new(),
-        at_max_phi: (0.0, 0.0, String::new(), 0.0, 0.0),
+        tracker_reversals: 0,
     };
     let mut last_sign = 0.0;
     let steps = (TIME_LIMIT_S * CONTROL_HZ) as u64;
-    for step in 0..steps {
+    for _ in 0..steps {
         let (r_m, theta_rad, phi_rad) = (pose.r_m(), pose.y_m.atan2(pose.x_m), pose.phi_rad());
         let m = match noise {
             None => TrackerMeasurement {
@@ -143,9 +140,6 @@ pub fn run(params: TrackerParams, start: Pose, goal: TrackerGoal, noise: Option<
             },
         };
         let c = tracker.step(&m, &goal).expect("a command");
-        if step == 0 {
-            out.first_word = tracker.word().to_string();
-        }
         if c.phase == TrackerPhase::Done {
             out.done = true;
             break;
@@ -159,16 +153,7 @@ pub fn run(params: TrackerParams, start: Pose, goal: TrackerGoal, noise: Option<
         }
         for _ in 0..SUBSTEPS {
             advance(&mut pose, c.v_mps, c.omega_radps, sub_s);
-            if pose.phi_rad().abs() > out.max_abs_phi_rad {
-                out.max_abs_phi_rad = pose.phi_rad().abs();
-                out.at_max_phi = (
-                    pose.r_m(),
-                    out.time_s,
-                    tracker.word().to_string(),
-                    c.v_mps,
-                    c.omega_radps,
-                );
-            }
+            out.max_abs_phi_rad = out.max_abs_phi_rad.max(pose.phi_rad().abs());
             out.min_r_m = out.min_r_m.min(pose.r_m());
         }
         out.driven_m += c.v_mps.abs() * dt_s;
@@ -178,6 +163,7 @@ pub fn run(params: TrackerParams, start: Pose, goal: TrackerGoal, noise: Option<
         goal.r_m * goal.theta_rad.cos(),
         goal.r_m * goal.theta_rad.sin(),
     );
+    out.tracker_reversals = tracker.reversals();
     out.position_error_m = (pose.x_m - gx).hypot(pose.y_m - gy);
     out.heading_error_rad = wrap_rad(pose.psi_rad - goal.psi_rad).abs();
     out

@@ -1,7 +1,12 @@
+use std::f64::consts::{FRAC_PI_3, PI};
+
 use super::*;
+use crate::types::Piece;
+
+const D_DEG: f64 = 25.0;
 
 fn params() -> TrackerParams {
-    TrackerParams::new(25f64.to_radians(), 0.1)
+    TrackerParams::new(D_DEG.to_radians(), 0.1)
 }
 
 fn goal() -> TrackerGoal {
@@ -12,82 +17,130 @@ fn goal() -> TrackerGoal {
     }
 }
 
+fn at(r_m: f64, theta_rad: f64, phi_rad: f64) -> TrackerMeasurement {
+    TrackerMeasurement {
+        r_m,
+        theta_rad,
+        phi_rad,
+    }
+}
+
 #[test]
 fn at_rest_omega_moves_phi_towards_phi_des() {
-    // Start 60 deg round with the landmark dead ahead: the T*T goes in counter-clockwise?
-    // Whatever the plan, phi_des is +-D and phi = 0 is more than 3 deg off it: rotate.
+    // Start 60 deg round with the landmark dead ahead: the T*T goes in clockwise (theta
+    // falls to 0) driving forward, so theta' = v sin(phi) / r < 0 wants phi_des = -D.
     let mut t = ShortestPathTracker::new(params()).expect("valid");
-    let m = TrackerMeasurement {
-        r_m: 2.0,
-        theta_rad: std::f64::consts::FRAC_PI_3,
-        phi_rad: 0.0,
-    };
+    let m = at(2.0, FRAC_PI_3, 0.0);
     let c = t.step(&m, &goal()).expect("a command");
+    assert_eq!(t.word(), "T*T");
     assert_eq!(c.phase, TrackerPhase::Rotating);
     assert_eq!(c.v_mps, 0.0);
-    assert_eq!(t.word(), "T*T");
-    assert!((t.phi_des_rad().abs() - 25f64.to_radians()).abs() < 1e-12);
+    assert!((t.phi_des_rad() + D_DEG.to_radians()).abs() < 1e-12);
     // phi' = -omega at rest: the error phi - phi_des must shrink.
     let e = m.phi_rad - t.phi_des_rad();
-    let de = -c.omega_radps;
-    assert!(e * de < 0.0, "e {e}, de {de}");
-    // Going in clockwise (theta falls to 0) forward: theta' = v sin(phi) / r < 0, phi < 0.
+    assert!(e * -c.omega_radps < 0.0, "{c:?}");
+}
+
+#[test]
+fn on_the_spiral_it_accelerates_and_turns_at_the_holds_mid_radius_rate() {
+    let p = params();
+    let mut t = ShortestPathTracker::new(p).expect("valid");
+    let d = p.d_rad;
+    let m = at(2.0, FRAC_PI_3, -d);
+    let mut last_v = 0.0;
+    for _ in 0..30 {
+        let c = t.step(&m, &goal()).expect("a command");
+        assert_eq!(c.phase, TrackerPhase::Driving);
+        // |v| grows by at most accel_max T per period, up to v_max.
+        assert!(
+            c.v_mps - last_v <= p.accel_max_mps2 * p.period_s + 1e-12,
+            "{c:?}"
+        );
+        last_v = c.v_mps;
+        // On the T (phi = phi_des): omega = v sin(phi) / r_mid, r_mid = r - v cos(phi) T / 2.
+        let r_mid = 2.0 - 0.5 * c.v_mps * d.cos() * p.period_s;
+        assert!(
+            (c.omega_radps - c.v_mps * (-d).sin() / r_mid).abs() < 1e-12,
+            "{c:?}"
+        );
+    }
+    assert!((last_v - p.v_max_mps).abs() < 1e-12);
+}
+
+/// A point on the plan's first spiral at radius `r_m`, its polar angle shifted by
+/// `dtheta_rad` against the winding (less angle covered).
+fn on_first_spiral(plan: &crate::Plan, r_m: f64, dtheta_rad: f64) -> (f64, f64) {
+    let Piece::Spiral {
+        r0_m,
+        theta0_rad,
+        sign,
+        ..
+    } = plan.pieces[0]
+    else {
+        panic!("{plan:?}")
+    };
+    let theta_rad = theta0_rad + sign * plan.d_rad.tan() * (r_m / r0_m).ln();
+    (r_m, theta_rad - plan.winding * dtheta_rad)
+}
+
+#[test]
+fn a_reversal_is_held_against_the_plan_until_r_has_moved_by_the_hysteresis() {
+    let p = params();
+    let mut t = ShortestPathTracker::new(p).expect("valid");
+    let d = p.d_rad;
+    // Forward in on the T*T (winding -1: phi_des = -D).
+    assert!(t.step(&at(2.0, FRAC_PI_3, -d), &goal()).expect("cmd").v_mps > 0.0);
+    // The plan the tracker follows (cone D - slack), and just past its cusp.
+    let input = PlanInput {
+        start: Point::from_polar(2.0, FRAC_PI_3),
+        goal: Point::new(1.2, 0.0),
+        d_rad: d - p.plan_slack_rad,
+        r_min_m: p.r_min_m,
+        zigzag_q: p.zigzag_q,
+    };
+    let planned = plan(&input).expect("a plan");
+    let r_cusp_m = planned.r_cusp_m.expect("a cusp");
+    let (r, th) = on_first_spiral(&planned, r_cusp_m - 1e-3, 0.0);
+    t.step(&at(r, th, -d), &goal()).expect("cmd");
+    assert_eq!(t.reversals(), 1);
+    assert!(t.phi_des_rad() > 0.0, "out now: phi_des = +D");
+    // 0.03 rad short of that angle the plan says "in again", but r has not moved: held.
+    let (r2, th2) = on_first_spiral(&planned, r_cusp_m - 1e-3, 0.03);
+    let from_there = plan(&PlanInput {
+        start: Point::from_polar(r2, th2),
+        ..input
+    })
+    .expect("a plan");
+    let planned_there = current_segment(&from_there, r2, p.stop_tolerance_m).expect("a segment");
+    assert_eq!(planned_there.s_v, 1.0, "{from_there:?}");
+    t.step(&at(r2, th2, d), &goal()).expect("cmd");
+    assert_eq!(t.reversals(), 1);
+    assert!(t.phi_des_rad() > 0.0);
+    // Once r has moved by more than 2 % (and 5 mm) the plan is followed: back in.
+    let (r3, th3) = on_first_spiral(&planned, r_cusp_m * 1.04, 0.03);
+    t.step(&at(r3, th3, d), &goal()).expect("cmd");
+    assert_eq!(t.reversals(), 2);
     assert!(t.phi_des_rad() < 0.0);
 }
 
 #[test]
-fn on_the_segment_it_drives_at_full_speed_on_the_spiral() {
-    let mut t = ShortestPathTracker::new(params()).expect("valid");
-    let d = 25f64.to_radians();
-    let m = TrackerMeasurement {
-        r_m: 2.0,
-        theta_rad: std::f64::consts::FRAC_PI_3,
-        phi_rad: -d,
-    };
-    let c = t.step(&m, &goal()).expect("a command");
-    assert_eq!(c.phase, TrackerPhase::Driving);
-    assert!((c.v_mps - 0.3).abs() < 1e-12, "{c:?}");
-    // On the T: omega = v sin(phi) / r, so phi' = 0.
-    assert!(
-        (c.omega_radps - 0.3 * (-d).sin() / 2.0).abs() < 1e-12,
-        "{c:?}"
-    );
-}
-
-#[test]
-fn a_reversal_is_held_until_r_has_moved_by_the_hysteresis() {
-    let mut t = ShortestPathTracker::new(params()).expect("valid");
-    let d = 25f64.to_radians();
-    // Forward in on the T*T.
-    let m = TrackerMeasurement {
-        r_m: 2.0,
-        theta_rad: std::f64::consts::FRAC_PI_3,
-        phi_rad: -d,
-    };
-    assert!(t.step(&m, &goal()).expect("cmd").v_mps > 0.0);
-    // 1 % of r further out (noise or a push): the plan is still forward in, but the
-    // direction was set 2 % ago at most? No: it was set at r = 2.0 and we moved 1 %: the
-    // plan says forward, same as now, so no reversal either way.
-    let out = TrackerMeasurement { r_m: 2.02, ..m };
-    assert!(t.step(&out, &goal()).expect("cmd").v_mps > 0.0);
-    assert_eq!(t.reversals(), 0);
-}
-
-#[test]
 fn at_the_goal_it_turns_to_the_goal_heading_then_stops() {
-    let mut t = ShortestPathTracker::new(params()).expect("valid");
+    let p = params();
+    let mut t = ShortestPathTracker::new(p).expect("valid");
     // At the goal position with the landmark 10 deg to the left: psi = pi - 10 deg, goal
-    // psi pi: phi must go to 0, at rest phi' = -omega, so omega > 0.
-    let m = TrackerMeasurement {
-        r_m: 1.2,
-        theta_rad: 0.0,
-        phi_rad: 10f64.to_radians(),
-    };
+    // psi = pi: phi must go to 0; at rest phi' = -omega, so omega > 0.
+    let m = at(1.2, 0.0, 10f64.to_radians());
     let c = t.step(&m, &goal()).expect("cmd");
-    assert_eq!(c.phase, TrackerPhase::FinalHeading);
-    assert_eq!(c.v_mps, 0.0);
+    assert_eq!((c.v_mps, c.phase), (0.0, TrackerPhase::FinalHeading));
     assert!(c.omega_radps > 0.0);
-    let aligned = TrackerMeasurement { phi_rad: 0.0, ..m };
+    // Within the tolerance for settle_periods periods in a row: Done.
+    let aligned = at(1.2, 0.0, 0.05f64.to_radians());
+    for _ in 1..p.settle_periods {
+        assert_eq!(
+            t.step(&aligned, &goal()).expect("cmd").phase,
+            TrackerPhase::FinalHeading
+        );
+    }
     assert_eq!(
         t.step(&aligned, &goal()).expect("cmd").phase,
         TrackerPhase::Done
@@ -110,31 +163,28 @@ fn bad_parameters_and_inputs_are_errors() {
             ..
         })
     ));
-    let wide = TrackerParams::new(1.6, 0.1);
-    assert!(ShortestPathTracker::new(wide).is_err());
+    assert!(ShortestPathTracker::new(TrackerParams::new(1.6, 0.1)).is_err());
     let slow = TrackerParams {
         v_min_mps: 1.0,
         ..params()
     };
     assert!(ShortestPathTracker::new(slow).is_err());
-    let mut t = ShortestPathTracker::new(params()).expect("valid");
-    let nan = TrackerMeasurement {
-        r_m: f64::NAN,
-        theta_rad: 0.0,
-        phi_rad: 0.0,
+    let slack = TrackerParams {
+        plan_slack_rad: 1.0,
+        ..params()
     };
+    assert!(ShortestPathTracker::new(slack).is_err());
+    let mut t = ShortestPathTracker::new(params()).expect("valid");
     assert_eq!(
-        t.step(&nan, &goal()),
+        t.step(&at(f64::NAN, 0.0, 0.0), &goal()),
         Err(TrackerError::Input("measurement"))
     );
     let inside = TrackerGoal {
         r_m: 0.05,
         ..goal()
     };
-    let m = TrackerMeasurement {
-        r_m: 2.0,
-        theta_rad: 1.0,
-        phi_rad: 0.0,
-    };
-    assert!(matches!(t.step(&m, &inside), Err(TrackerError::Plan(_))));
+    assert!(matches!(
+        t.step(&at(2.0, 1.0, 0.0), &inside),
+        Err(TrackerError::Plan(_))
+    ));
 }
