@@ -29,7 +29,7 @@ const NOISE: Noise = Noise {
     r_m: 1e-3,
     tangential_m: 0.0,
     phi_rad: 0.2 * PI / 180.0,
-    seed: 7,
+    seed: 1,
 };
 
 struct Case {
@@ -117,13 +117,13 @@ fn print_table(title: &str, cases: &[Case], outcomes: &[Outcome]) {
             .fold(f64::NAN, f64::max)
     };
     println!(
-        "worst: ratio {:.4} without zigzag, {:.4} with; position {:.2} mm; heading {:.3} deg; |phi| - D {:+.4} deg; r_min - r {:+.2} mm; reversals {} in total",
+        "worst: ratio {:.4} without zigzag, {:.4} with; position {:.2} mm; heading {:.3} deg; |phi| - D {:+.4} deg; deepest inside r_min {:.2} mm; reversals {} in total",
         ratio_of(false),
         ratio_of(true),
         worst(&|o| o.run.position_error_m) * 1e3,
         worst(&|o| o.run.heading_error_rad).to_degrees(),
         worst(&|o| o.run.max_abs_phi_rad - o.optimum.d_rad).to_degrees(),
-        -worst(&|o| o.run.min_r_m - o.optimum.r_min_m).min(0.0) * 1e3,
+        worst(&|o| o.optimum.r_min_m - o.run.min_r_m).max(0.0) * 1e3,
         outcomes.iter().map(|o| o.run.reversals).sum::<u32>(),
     );
 }
@@ -306,10 +306,12 @@ fn with_noise_on_r_and_phi_every_start_still_converges_in_view() {
     let mut cases = table_cases();
     cases.push(paper_scenario());
     cases.extend(random_cases(30, 29));
-    let outcomes = run_all(
-        "with noise (1 mm on r, 0.2 deg on phi, seed 7)",
-        &cases,
-        Some(NOISE),
-    );
-    check(&cases, &outcomes, 0.3, 3e-3, 4);
+    for seed in 1..=4 {
+        let outcomes = run_all(
+            &format!("with noise (1 mm on r, 0.2 deg on phi, seed {seed})"),
+            &cases,
+            Some(Noise { seed, ..NOISE }),
+        );
+        check(&cases, &outcomes, 0.3, 3e-3, 4);
+    }
 }

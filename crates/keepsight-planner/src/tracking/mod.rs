@@ -3,6 +3,7 @@
 //! image bearing onto the bearing the current segment holds. Pure f64 logic: the caller
 //! supplies the measurement and applies the (v, omega) command.
 
+mod average;
 mod law;
 mod params;
 mod segment;

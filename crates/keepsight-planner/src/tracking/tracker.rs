@@ -3,6 +3,7 @@
 //! and word against noise, finish with the goal heading (docs/control.md §9).
 
 use crate::synthesis::{plan, plan_alternatives};
+use crate::tracking::average::PositionAverage;
 use crate::tracking::law::{final_rotation, servo};
 use crate::tracking::params::{
     TrackerCommand, TrackerError, TrackerGoal, TrackerMeasurement, TrackerParams, TrackerPhase,
@@ -11,17 +12,13 @@ use crate::tracking::segment::{Segment, current_segment};
 use crate::tracking::words::{Class, choose};
 use crate::types::{PlanInput, Point};
 
-/// The terminal approach (docs/control.md §9.5): the chord to the goal from the position
-/// averaged over the measurements since it began, each carried forward by dead reckoning
-/// on the commanded v and the measured heading.
+/// Measurements the position average runs over (half a second at 30 Hz).
+const AVERAGE_WINDOW: usize = 15;
+
+/// The terminal approach (docs/control.md §9.5): the direction it drives in.
 #[derive(Debug, Clone, Copy)]
 struct Terminal {
     s_v: f64,
-    /// Dead-reckoned displacement since the terminal began, metres.
-    dead_m: (f64, f64),
-    /// Sum over the samples of (measured position - dead-reckoned displacement then).
-    sum_m: (f64, f64),
-    samples: u32,
 }
 
 /// Tracks the shortest path that keeps the landmark in view with image features
@@ -49,11 +46,18 @@ pub struct ShortestPathTracker {
     r_reversal_m: f64,
     /// |r - r_rev| within which the direction is kept, metres.
     band_m: f64,
+    /// Path length driven since the last reversal (dead reckoning on the commands): r
+    /// cannot have moved by more, whatever the noise says, metres.
+    driven_since_reversal_m: f64,
     class: Option<Class>,
     word: String,
     reversals: u32,
     phi_des_rad: f64,
     v_prev_mps: f64,
+    /// The position averaged over the last measurements (dead reckoning between them).
+    average: PositionAverage,
+    /// Winding of the path when the direction was last set (a held segment keeps it).
+    winding_at_reversal: f64,
     /// Path length to the stop the last plan agreeing with s_v announced, less what was
     /// driven since (dead reckoning), metres.
     to_planned_stop_m: f64,
@@ -71,11 +75,14 @@ impl ShortestPathTracker {
             s_v: None,
             r_reversal_m: 0.0,
             band_m: 0.0,
+            driven_since_reversal_m: 0.0,
             class: None,
             word: String::new(),
             reversals: 0,
             phi_des_rad: 0.0,
             v_prev_mps: 0.0,
+            average: PositionAverage::new(AVERAGE_WINDOW),
+            winding_at_reversal: 1.0,
             to_planned_stop_m: f64::INFINITY,
             terminal: None,
             settled: 0,
@@ -124,15 +131,14 @@ impl ShortestPathTracker {
         if self.phase == TrackerPhase::Done {
             return Ok(self.command(0.0, 0.0, TrackerPhase::Done));
         }
-        let here = Point::from_polar(m.r_m, m.theta_rad);
-        let there = Point::from_polar(goal.r_m, goal.theta_rad);
-        let distance_m = (here.x_m - there.x_m).hypot(here.y_m - there.y_m);
         if self.phase == TrackerPhase::FinalHeading {
             return Ok(self.final_heading(m, goal));
         }
-        // On the terminal chord only the averaged distance counts.
+        let averaged = self.average.push(m, self.v_prev_mps * p.period_s);
+        let there = Point::from_polar(goal.r_m, goal.theta_rad);
+        let distance_m = (averaged.x_m - there.x_m).hypot(averaged.y_m - there.y_m);
         if let Some(t) = self.terminal {
-            return Ok(self.drive_terminal(t, m, goal));
+            return Ok(self.drive_terminal(t, averaged, m, goal));
         }
         if distance_m <= p.position_tolerance_m {
             return Ok(self.final_heading(m, goal));
@@ -156,12 +162,16 @@ impl ShortestPathTracker {
             return Ok(self.final_heading(m, goal));
         };
         let (mut seg, mut winding, mut d_plan_rad) = (planned, chosen.winding, chosen.d_rad);
-        self.to_planned_stop_m -= self.v_prev_mps.abs() * p.period_s;
+        let driven_m = self.v_prev_mps.abs() * p.period_s;
+        self.to_planned_stop_m -= driven_m;
+        self.driven_since_reversal_m += driven_m;
         match self.s_v {
-            None => self.set_direction(planned, m.r_m),
+            None => self.set_direction(planned, chosen.winding, m.r_m),
             Some(s_v) if s_v == planned.s_v => self.to_planned_stop_m = planned.to_stop_m,
             Some(s_v) => {
-                let moved_m = (m.r_m - self.r_reversal_m).abs();
+                let moved_m = (m.r_m - self.r_reversal_m)
+                    .abs()
+                    .min(self.driven_since_reversal_m);
                 let at_inner = s_v > 0.0 && m.r_m <= p.r_min_m + p.stop_tolerance_m;
                 // Once the announced stop is reached, only the noise floor holds.
                 let band_m = if self.to_planned_stop_m <= p.stop_tolerance_m {
@@ -173,6 +183,7 @@ impl ShortestPathTracker {
                     // Held: the T of the current direction, up to the band's end.
                     let left_m = (band_m - moved_m) / p.d_rad.cos();
                     seg = Segment::spiral(s_v, p.d_rad, left_m);
+                    winding = self.winding_at_reversal;
                 } else {
                     // A reversal is asked for; if the plan with the full cone D goes on,
                     // the slack covers the lag: follow that plan.
@@ -183,7 +194,7 @@ impl ShortestPathTracker {
                         Some(fs) => (seg, winding, d_plan_rad) = (fs, full.winding, full.d_rad),
                         None => {
                             self.reversals += 1;
-                            self.set_direction(planned, m.r_m);
+                            self.set_direction(planned, chosen.winding, m.r_m);
                         }
                     }
                 }
@@ -192,22 +203,23 @@ impl ShortestPathTracker {
         if !seg.straight {
             seg.beta_rad = p.d_rad;
         }
-        if seg.last && seg.to_stop_m <= p.terminal_m && seg.s_v == planned.s_v {
-            let t = Terminal {
-                s_v: seg.s_v,
-                dead_m: (0.0, 0.0),
-                sum_m: (0.0, 0.0),
-                samples: 0,
-            };
+        if seg.last
+            && seg.arc_outer_m.is_none()
+            && seg.to_stop_m <= p.terminal_m
+            && seg.s_v == planned.s_v
+        {
+            let t = Terminal { s_v: seg.s_v };
             self.terminal = Some(t);
-            return Ok(self.drive_terminal(t, m, goal));
+            return Ok(self.drive_terminal(t, averaged, m, goal));
         }
         Ok(self.drive(seg, winding, d_plan_rad, m))
     }
 
-    fn set_direction(&mut self, seg: Segment, r_m: f64) {
+    fn set_direction(&mut self, seg: Segment, winding: f64, r_m: f64) {
         self.s_v = Some(seg.s_v);
+        self.winding_at_reversal = winding;
         self.to_planned_stop_m = seg.to_stop_m;
+        self.driven_since_reversal_m = 0.0;
         self.r_reversal_m = r_m;
         // A zigzag leg of the arc runs out to q r_min, but never less than the hysteresis
         // (the plan's last zigzags shrink with the angle left; below the noise they would
@@ -242,29 +254,19 @@ impl ShortestPathTracker {
 
     /// The terminal approach: the S from the averaged position p to the goal g (its line at
     /// distance d = |p x (g - p)| / |g - p|, bearing asin(d / |p|) at most D, winding the
-    /// sign of p x g), until the averaged remaining distance along the direction of travel
-    /// is below the position tolerance. Over the last few centimetres the chord is within
-    /// a fraction of a millimetre of the planned S or T.
+    /// sign of p x g), until the remaining distance along the direction of travel is below
+    /// the position tolerance. Over the last few centimetres the chord is within a fraction
+    /// of a millimetre of the planned S or T.
     fn drive_terminal(
         &mut self,
-        mut t: Terminal,
+        t: Terminal,
+        averaged: Point,
         m: &TrackerMeasurement,
         goal: &TrackerGoal,
     ) -> TrackerCommand {
         let p = self.params;
         let psi_rad = std::f64::consts::PI + m.theta_rad - m.phi_rad;
-        if t.samples > 0 {
-            let step_m = self.v_prev_mps * p.period_s;
-            t.dead_m.0 += step_m * psi_rad.cos();
-            t.dead_m.1 += step_m * psi_rad.sin();
-        }
-        let here = Point::from_polar(m.r_m, m.theta_rad);
-        t.sum_m.0 += here.x_m - t.dead_m.0;
-        t.sum_m.1 += here.y_m - t.dead_m.1;
-        t.samples += 1;
-        self.terminal = Some(t);
-        let n = f64::from(t.samples);
-        let (x, y) = (t.sum_m.0 / n + t.dead_m.0, t.sum_m.1 / n + t.dead_m.1);
+        let (x, y) = (averaged.x_m, averaged.y_m);
         let g = Point::from_polar(goal.r_m, goal.theta_rad);
         let (dx, dy) = (g.x_m - x, g.y_m - y);
         // Remaining distance along the direction of travel s_v (cos psi, sin psi).
@@ -273,8 +275,7 @@ impl ShortestPathTracker {
         if along_m <= p.position_tolerance_m || chord_m <= p.position_tolerance_m {
             return self.final_heading(m, goal);
         }
-        let cross_m2 = x * dy - y * dx;
-        let d_m = cross_m2.abs() / chord_m;
+        let d_m = (x * dy - y * dx).abs() / chord_m;
         let r_m = x.hypot(y);
         let seg = Segment {
             straight: true,

@@ -1,7 +1,6 @@
 use std::f64::consts::{FRAC_PI_3, PI};
 
 use super::*;
-use crate::types::Piece;
 
 const D_DEG: f64 = 25.0;
 
@@ -67,60 +66,74 @@ fn on_the_spiral_it_accelerates_and_turns_at_the_holds_mid_radius_rate() {
     assert!((last_v - p.v_max_mps).abs() < 1e-12);
 }
 
-/// A point on the plan's first spiral at radius `r_m`, its polar angle shifted by
-/// `dtheta_rad` against the winding (less angle covered).
-fn on_first_spiral(plan: &crate::Plan, r_m: f64, dtheta_rad: f64) -> (f64, f64) {
-    let Piece::Spiral {
-        r0_m,
-        theta0_rad,
-        sign,
-        ..
-    } = plan.pieces[0]
-    else {
-        panic!("{plan:?}")
-    };
-    let theta_rad = theta0_rad + sign * plan.d_rad.tan() * (r_m / r0_m).ln();
-    (r_m, theta_rad - plan.winding * dtheta_rad)
+/// The unicycle (x, y, psi) under (v, omega) for one period T, in 10 Euler substeps.
+fn advance(pose: &mut (f64, f64, f64), v_mps: f64, omega_radps: f64, period_s: f64) {
+    let dt = period_s / 10.0;
+    for _ in 0..10 {
+        pose.0 += v_mps * pose.2.cos() * dt;
+        pose.1 += v_mps * pose.2.sin() * dt;
+        pose.2 += omega_radps * dt;
+    }
+}
+
+/// The measurement of `pose`, its polar angle biased by `bias_rad`.
+fn measure(pose: (f64, f64, f64), bias_rad: f64) -> TrackerMeasurement {
+    let theta_rad = pose.1.atan2(pose.0);
+    let phi_rad = crate::tracking::law::wrap_rad(PI + theta_rad - pose.2);
+    at(pose.0.hypot(pose.1), theta_rad + bias_rad, phi_rad)
 }
 
 #[test]
 fn a_reversal_is_held_against_the_plan_until_r_has_moved_by_the_hysteresis() {
     let p = params();
     let mut t = ShortestPathTracker::new(p).expect("valid");
-    let d = p.d_rad;
-    // Forward in on the T*T (winding -1: phi_des = -D).
-    assert!(t.step(&at(2.0, FRAC_PI_3, -d), &goal()).expect("cmd").v_mps > 0.0);
-    // The plan the tracker follows (cone D - slack), and just past its cusp.
+    // From (2, pi/3) facing along the T*T's first spiral (winding -1, phi = -D).
+    let theta0 = FRAC_PI_3;
+    let mut pose = (
+        2.0 * theta0.cos(),
+        2.0 * theta0.sin(),
+        PI + theta0 + p.d_rad,
+    );
+    let mut steps = 0;
+    while t.reversals() == 0 {
+        let c = t.step(&measure(pose, 0.0), &goal()).expect("cmd");
+        advance(&mut pose, c.v_mps, c.omega_radps, p.period_s);
+        steps += 1;
+        assert!(steps < 3000, "no cusp");
+    }
+    assert!(t.phi_des_rad() > 0.0, "out after the cusp: phi_des = +D");
+    let r_rev = pose.0.hypot(pose.1);
+    // From now on theta is measured 0.03 rad short (against the winding -1): the plan
+    // says "in again" at once, but the new direction is held until r has moved by 2 %
+    // (at least 5 mm); then the plan is followed.
+    let bias = 0.03;
+    let m = measure(pose, bias);
     let input = PlanInput {
-        start: Point::from_polar(2.0, FRAC_PI_3),
+        start: Point::from_polar(m.r_m, m.theta_rad),
         goal: Point::new(1.2, 0.0),
-        d_rad: d - p.plan_slack_rad,
+        d_rad: p.d_rad,
         r_min_m: p.r_min_m,
         zigzag_q: p.zigzag_q,
     };
-    let planned = plan(&input).expect("a plan");
-    let r_cusp_m = planned.r_cusp_m.expect("a cusp");
-    let (r, th) = on_first_spiral(&planned, r_cusp_m - 1e-3, 0.0);
-    t.step(&at(r, th, -d), &goal()).expect("cmd");
-    assert_eq!(t.reversals(), 1);
-    assert!(t.phi_des_rad() > 0.0, "out now: phi_des = +D");
-    // 0.03 rad short of that angle the plan says "in again", but r has not moved: held.
-    let (r2, th2) = on_first_spiral(&planned, r_cusp_m - 1e-3, 0.03);
-    let from_there = plan(&PlanInput {
-        start: Point::from_polar(r2, th2),
-        ..input
-    })
-    .expect("a plan");
-    let planned_there = current_segment(&from_there, r2, p.stop_tolerance_m).expect("a segment");
-    assert_eq!(planned_there.s_v, 1.0, "{from_there:?}");
-    t.step(&at(r2, th2, d), &goal()).expect("cmd");
-    assert_eq!(t.reversals(), 1);
-    assert!(t.phi_des_rad() > 0.0);
-    // Once r has moved by more than 2 % (and 5 mm) the plan is followed: back in.
-    let (r3, th3) = on_first_spiral(&planned, r_cusp_m * 1.04, 0.03);
-    t.step(&at(r3, th3, d), &goal()).expect("cmd");
-    assert_eq!(t.reversals(), 2);
-    assert!(t.phi_des_rad() < 0.0);
+    let full = plan(&input).expect("a plan");
+    let in_again = current_segment(&full, m.r_m, p.stop_tolerance_m).expect("a segment");
+    assert_eq!(in_again.s_v, 1.0, "{full:?}");
+    let band = (p.direction_hysteresis * r_rev).max(p.hysteresis_min_m);
+    while t.reversals() == 1 {
+        let m = measure(pose, bias);
+        let c = t.step(&m, &goal()).expect("cmd");
+        if t.reversals() == 1 {
+            assert!(c.v_mps <= 0.0, "{c:?}");
+            assert!(t.phi_des_rad() > 0.0);
+            assert!((m.r_m - r_rev).abs() < band + 0.01, "held too long: {m:?}");
+        } else {
+            assert!((m.r_m - r_rev).abs() >= band, "released early: {m:?}");
+        }
+        advance(&mut pose, c.v_mps, c.omega_radps, p.period_s);
+        steps += 1;
+        assert!(steps < 6000, "never released");
+    }
+    assert!(t.phi_des_rad() < 0.0, "in again: phi_des = -D");
 }
 
 #[test]
