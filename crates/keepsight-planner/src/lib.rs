@@ -15,6 +15,10 @@
 //! here is a closed form with one bisection. Pure f64 math, no dependency on the rest of
 //! keepsight.
 //!
+//! [`ShortestPathTracker`] drives such a path from image features (docs/control.md §9): it
+//! replans from the measured (r, theta) every control period and servos the landmark's
+//! image bearing onto the bearing of the current segment.
+//!
 //! ```
 //! use keepsight_planner::{PlanInput, Point, plan, sample_path};
 //!

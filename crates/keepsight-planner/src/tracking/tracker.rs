@@ -4,7 +4,7 @@
 
 use crate::synthesis::{plan, plan_alternatives};
 use crate::tracking::average::PositionAverage;
-use crate::tracking::law::{final_rotation, servo};
+use crate::tracking::law::servo;
 use crate::tracking::params::{
     TrackerCommand, TrackerError, TrackerGoal, TrackerMeasurement, TrackerParams, TrackerPhase,
 };
@@ -15,27 +15,26 @@ use crate::types::{PlanInput, Point};
 /// Measurements the position average runs over (half a second at 30 Hz).
 const AVERAGE_WINDOW: usize = 15;
 
-/// The terminal approach (docs/control.md §9.5): the direction it drives in.
-#[derive(Debug, Clone, Copy)]
-struct Terminal {
-    s_v: f64,
-}
-
 /// Tracks the shortest path that keeps the landmark in view with image features
 /// (docs/control.md §9). Each [`ShortestPathTracker::step`] replans from the measured
 /// (r, theta) with the cone D - slack, reads the current segment's direction s_v and
 /// bearing beta (asin(d / r) on S, D on T) and servos the image bearing phi onto
 /// phi_des = winding s_v beta with
 ///
-///   omega = v (sin phi - [S] sin phi_des) / r + k_phi (phi - phi_des),
+/// ```text
+/// omega = v (sin phi - [on S] sin phi_des) / r + k_phi (phi - phi_des)
+/// ```
 ///
 /// from phi' = v sin(phi) / r - omega (the derivation is at the servo law,
 /// docs/control.md §9.3). Hysteresis: after a reversal at radius r_rev the new direction
-/// is kept until |r - r_rev| reaches `direction_hysteresis` r_rev (on the boundary arc:
-/// until the zigzag's outer radius), never inside r_min; a reversal is taken only if the
-/// plan with the full cone D asks for it too; the word class and winding are kept while
-/// within `word_hysteresis` of the shortest. Near the goal the last piece is frozen; at
-/// the goal it rotates in place to the goal heading, then stays Done.
+/// is kept until |r - r_rev| (at most the distance driven) reaches `direction_hysteresis`
+/// r_rev, at least `hysteresis_min_m` (on the boundary arc: the zigzag's outer radius;
+/// once the plan's announced stop is reached: `hysteresis_min_m`), never inside r_min; a
+/// reversal is taken only if the plan with the full cone D asks for it too; the word class and winding are kept while
+/// within `word_hysteresis` of the shortest. Within `terminal_m` of the goal, on its last
+/// S or T, it drives the chord to the goal from its position averaged over half a second
+/// (dead reckoning between the measurements); at the goal (by that average) it rotates in
+/// place to the goal heading, then stays Done.
 #[derive(Debug, Clone)]
 pub struct ShortestPathTracker {
     params: TrackerParams,
@@ -61,7 +60,9 @@ pub struct ShortestPathTracker {
     /// Path length to the stop the last plan agreeing with s_v announced, less what was
     /// driven since (dead reckoning), metres.
     to_planned_stop_m: f64,
-    terminal: Option<Terminal>,
+    /// On the terminal chord: the direction it drives in.
+    terminal_s_v: Option<f64>,
+    /// Periods in a row the heading has been within its tolerance.
     settled: u32,
 }
 
@@ -84,7 +85,7 @@ impl ShortestPathTracker {
             average: PositionAverage::new(AVERAGE_WINDOW),
             winding_at_reversal: 1.0,
             to_planned_stop_m: f64::INFINITY,
-            terminal: None,
+            terminal_s_v: None,
             settled: 0,
         })
     }
@@ -137,8 +138,8 @@ impl ShortestPathTracker {
         let averaged = self.average.push(m, self.v_prev_mps * p.period_s);
         let there = Point::from_polar(goal.r_m, goal.theta_rad);
         let distance_m = (averaged.x_m - there.x_m).hypot(averaged.y_m - there.y_m);
-        if let Some(t) = self.terminal {
-            return Ok(self.drive_terminal(t, averaged, m, goal));
+        if let Some(s_v) = self.terminal_s_v {
+            return Ok(self.drive_terminal(s_v, averaged, m, goal));
         }
         if distance_m <= p.position_tolerance_m {
             return Ok(self.final_heading(m, goal));
@@ -208,9 +209,8 @@ impl ShortestPathTracker {
             && seg.to_stop_m <= p.terminal_m
             && seg.s_v == planned.s_v
         {
-            let t = Terminal { s_v: seg.s_v };
-            self.terminal = Some(t);
-            return Ok(self.drive_terminal(t, averaged, m, goal));
+            self.terminal_s_v = Some(seg.s_v);
+            return Ok(self.drive_terminal(seg.s_v, averaged, m, goal));
         }
         Ok(self.drive(seg, winding, d_plan_rad, m))
     }
@@ -235,7 +235,7 @@ impl ShortestPathTracker {
         }
     }
 
-    fn drive(
+    pub(super) fn drive(
         &mut self,
         seg: Segment,
         winding: f64,
@@ -252,58 +252,12 @@ impl ShortestPathTracker {
         self.command(s.v_mps, s.omega_radps, phase)
     }
 
-    /// The terminal approach: the S from the averaged position p to the goal g (its line at
-    /// distance d = |p x (g - p)| / |g - p|, bearing asin(d / |p|) at most D, winding the
-    /// sign of p x g), until the remaining distance along the direction of travel is below
-    /// the position tolerance. Over the last few centimetres the chord is within a fraction
-    /// of a millimetre of the planned S or T.
-    fn drive_terminal(
+    pub(super) fn command(
         &mut self,
-        t: Terminal,
-        averaged: Point,
-        m: &TrackerMeasurement,
-        goal: &TrackerGoal,
+        v_mps: f64,
+        omega_radps: f64,
+        phase: TrackerPhase,
     ) -> TrackerCommand {
-        let p = self.params;
-        let psi_rad = std::f64::consts::PI + m.theta_rad - m.phi_rad;
-        let (x, y) = (averaged.x_m, averaged.y_m);
-        let g = Point::from_polar(goal.r_m, goal.theta_rad);
-        let (dx, dy) = (g.x_m - x, g.y_m - y);
-        // Remaining distance along the direction of travel s_v (cos psi, sin psi).
-        let along_m = t.s_v * (dx * psi_rad.cos() + dy * psi_rad.sin());
-        let chord_m = dx.hypot(dy);
-        if along_m <= p.position_tolerance_m || chord_m <= p.position_tolerance_m {
-            return self.final_heading(m, goal);
-        }
-        let d_m = (x * dy - y * dx).abs() / chord_m;
-        let r_m = x.hypot(y);
-        let seg = Segment {
-            straight: true,
-            d_m,
-            ..Segment::spiral(t.s_v, (d_m / r_m.max(d_m)).asin().min(p.d_rad), chord_m)
-        };
-        let winding = if x * g.y_m - y * g.x_m >= 0.0 {
-            1.0
-        } else {
-            -1.0
-        };
-        // No S-to-T switch on the last piece: it ends at the goal.
-        self.drive(seg, winding, std::f64::consts::FRAC_PI_2, m)
-    }
-
-    /// Rotation in place to the goal heading; Done once within the tolerance for
-    /// `settle_periods` periods in a row.
-    fn final_heading(&mut self, m: &TrackerMeasurement, goal: &TrackerGoal) -> TrackerCommand {
-        let (omega_radps, phi_target_rad, within) = final_rotation(&self.params, m, goal.psi_rad);
-        self.phi_des_rad = phi_target_rad;
-        self.settled = if within { self.settled + 1 } else { 0 };
-        if self.settled >= self.params.settle_periods {
-            return self.command(0.0, 0.0, TrackerPhase::Done);
-        }
-        self.command(0.0, omega_radps, TrackerPhase::FinalHeading)
-    }
-
-    fn command(&mut self, v_mps: f64, omega_radps: f64, phase: TrackerPhase) -> TrackerCommand {
         self.phase = phase;
         self.v_prev_mps = v_mps;
         TrackerCommand {
@@ -314,5 +268,6 @@ impl ShortestPathTracker {
     }
 }
 
+mod finish;
 #[cfg(test)]
 mod tests;
