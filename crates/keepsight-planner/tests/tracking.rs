@@ -258,6 +258,36 @@ fn random_cases(n: usize, seed: u64) -> Vec<Case> {
         .collect()
 }
 
+/// Seeded starts around a point landmark: D in [20, 35] deg, r_min = 0.1 m, goal (1.2, 0)
+/// facing the landmark, start r in [0.5, 3] m at any polar angle, the landmark within D / 2
+/// of the optical axis: every kind of word (S, ST, TS, T*T, ST*T, T*TS, ST*TS, arcs).
+fn point_landmark_cases(n: usize, seed: u64) -> Vec<Case> {
+    let mut rng = StdRng::seed_from_u64(seed);
+    let goal = TrackerGoal {
+        r_m: 1.2,
+        theta_rad: 0.0,
+        psi_rad: PI,
+    };
+    (0..n)
+        .map(|_| {
+            let d_rad = rng.random_range(20f64..35.0).to_radians();
+            let r_m: f64 = rng.random_range(0.5..3.0);
+            let theta_rad: f64 = rng.random_range(-PI..PI);
+            let phi_rad = rng.random_range(-0.5..0.5) * d_rad;
+            Case {
+                name: format!("r {r_m:.3}, theta {theta_rad:.3}"),
+                params: TrackerParams::new(d_rad, 0.1),
+                start: Pose {
+                    x_m: r_m * theta_rad.cos(),
+                    y_m: r_m * theta_rad.sin(),
+                    psi_rad: PI + theta_rad - phi_rad,
+                },
+                goal,
+            }
+        })
+        .collect()
+}
+
 fn run_all(title: &str, cases: &[Case], noise: Option<Noise>) -> Vec<Outcome> {
     let outcomes: Vec<Outcome> = cases.iter().map(|c| simulate(c, noise)).collect();
     print_table(title, cases, &outcomes);
@@ -302,10 +332,19 @@ fn thirty_seeded_random_starts_reach_the_goal_near_l_star() {
 }
 
 #[test]
+fn thirty_seeded_random_point_landmark_starts_reach_the_goal_near_l_star() {
+    let cases = point_landmark_cases(30, 3);
+    let outcomes = run_all("30 seeded point-landmark starts, no noise", &cases, None);
+    check(&cases, &outcomes, 0.01, 0.0, 2);
+    assert!(outcomes.iter().filter(|o| o.zigzags() == 0).count() >= 10);
+}
+
+#[test]
 fn with_noise_on_r_and_phi_every_start_still_converges_in_view() {
     let mut cases = table_cases();
     cases.push(paper_scenario());
     cases.extend(random_cases(30, 29));
+    cases.extend(point_landmark_cases(30, 3));
     for seed in 1..=4 {
         let outcomes = run_all(
             &format!("with noise (1 mm on r, 0.2 deg on phi, seed {seed})"),

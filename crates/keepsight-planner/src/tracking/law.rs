@@ -85,22 +85,24 @@ pub(crate) fn servo(
 
 /// The final rotation in place: psi = pi + theta - phi, so psi - psi_g = phi_t - phi with
 /// phi_t = wrap(pi + theta - psi_g), and at rest phi' = -omega:
-/// omega = k_psi (phi - phi_t), at least omega_min and at most omega_max in magnitude.
-/// Returns (omega, phi_t, within the heading tolerance).
+/// omega = k_psi (phi - phi_t), at most omega_max in magnitude and, outside the heading
+/// tolerance, at least omega_min (inside it the robot comes to rest as the error does).
+/// Returns (omega, phi_t, the error phi - phi_t).
 pub(crate) fn final_rotation(
     p: &TrackerParams,
     m: &TrackerMeasurement,
     psi_goal_rad: f64,
-) -> (f64, f64, bool) {
+) -> (f64, f64, f64) {
     let phi_target_rad = wrap_rad(PI + m.theta_rad - psi_goal_rad);
     let e_rad = wrap_rad(m.phi_rad - phi_target_rad);
+    let floor = if e_rad.abs() > p.heading_tolerance_rad {
+        p.omega_min_radps
+    } else {
+        0.0
+    };
     let omega_radps = e_rad.signum()
         * (p.k_psi_per_s * e_rad.abs())
-            .max(p.omega_min_radps)
+            .max(floor)
             .min(p.omega_max_radps);
-    (
-        omega_radps,
-        phi_target_rad,
-        e_rad.abs() <= p.heading_tolerance_rad,
-    )
+    (omega_radps, phi_target_rad, e_rad)
 }

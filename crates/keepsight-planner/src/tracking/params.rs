@@ -53,10 +53,11 @@ pub struct TrackerParams {
     pub terminal_m: f64,
     /// The goal position is reached when the measured distance to it is below this, metres.
     pub position_tolerance_m: f64,
-    /// The goal heading is reached when |psi - psi_g| has been below this for
-    /// `settle_periods` periods in a row, radians.
+    /// The goal heading is reached when psi - psi_g averaged over the last
+    /// `settle_periods` periods is below this in magnitude, radians.
     pub heading_tolerance_rad: f64,
-    /// Periods in a row the heading must stay within its tolerance.
+    /// Periods the heading error is averaged over before Done (the measured bearing is
+    /// noisy; at rest the average is not).
     pub settle_periods: u32,
     /// After a reversal at radius r the new direction is kept until r has moved by this
     /// fraction of it (0.02: 2 %), whatever the replanned path says, unless the stop the
@@ -74,9 +75,8 @@ impl TrackerParams {
     /// 30 Hz camera), plan slack 0.3 deg, k_phi 4/s, k_psi 2/s, v 0.3 m/s (at least
     /// 3 mm/s, accelerating at 0.5 m/s^2), omega 1 rad/s (at least 0.02 rad/s), slow-down
     /// within 0.1 m of a stop, rotate first above 3 deg, stops within 0.5 mm, the last
-    /// 5 cm driven as a chord, goal within 1 mm and 0.2 deg (3 periods), direction hysteresis
-    /// 2 % (at least 5 mm),
-    /// word hysteresis 0.5 %, zigzag q 1.15.
+    /// 5 cm driven as a chord, goal within 1 mm and 0.15 deg (mean of 10 periods),
+    /// direction hysteresis 2 % (at least 5 mm), word hysteresis 0.5 %, zigzag q 1.15.
     pub fn new(d_rad: f64, r_min_m: f64) -> Self {
         Self {
             d_rad,
@@ -96,8 +96,8 @@ impl TrackerParams {
             stop_tolerance_m: 5e-4,
             terminal_m: 0.05,
             position_tolerance_m: 1e-3,
-            heading_tolerance_rad: 0.2f64.to_radians(),
-            settle_periods: 3,
+            heading_tolerance_rad: 0.15f64.to_radians(),
+            settle_periods: 10,
             direction_hysteresis: 0.02,
             hysteresis_min_m: 5e-3,
             word_hysteresis: 0.005,

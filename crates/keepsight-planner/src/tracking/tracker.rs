@@ -62,8 +62,8 @@ pub struct ShortestPathTracker {
     to_planned_stop_m: f64,
     /// On the terminal chord: the direction it drives in.
     terminal_s_v: Option<f64>,
-    /// Periods in a row the heading has been within its tolerance.
-    settled: u32,
+    /// The last heading errors of the final rotation, radians.
+    heading_errors: std::collections::VecDeque<f64>,
 }
 
 impl ShortestPathTracker {
@@ -86,7 +86,7 @@ impl ShortestPathTracker {
             winding_at_reversal: 1.0,
             to_planned_stop_m: f64::INFINITY,
             terminal_s_v: None,
-            settled: 0,
+            heading_errors: std::collections::VecDeque::new(),
         })
     }
 

@@ -47,17 +47,24 @@ impl ShortestPathTracker {
         self.drive(seg, winding, std::f64::consts::FRAC_PI_2, m)
     }
 
-    /// Rotation in place to the goal heading; Done once within the tolerance for
-    /// `settle_periods` periods in a row.
+    /// Rotation in place to the goal heading; Done once the heading error averaged over the
+    /// last `settle_periods` periods is within the tolerance.
     pub(super) fn final_heading(
         &mut self,
         m: &TrackerMeasurement,
         goal: &TrackerGoal,
     ) -> TrackerCommand {
-        let (omega_radps, phi_target_rad, within) = final_rotation(&self.params, m, goal.psi_rad);
+        let (omega_radps, phi_target_rad, e_rad) = final_rotation(&self.params, m, goal.psi_rad);
         self.phi_des_rad = phi_target_rad;
-        self.settled = if within { self.settled + 1 } else { 0 };
-        if self.settled >= self.params.settle_periods {
+        let window = self.params.settle_periods.max(1) as usize;
+        if self.heading_errors.len() == window {
+            self.heading_errors.pop_front();
+        }
+        self.heading_errors.push_back(e_rad);
+        let mean_rad = self.heading_errors.iter().sum::<f64>() / self.heading_errors.len() as f64;
+        if self.heading_errors.len() == window
+            && mean_rad.abs() <= self.params.heading_tolerance_rad
+        {
             return self.command(0.0, 0.0, TrackerPhase::Done);
         }
         self.command(0.0, omega_radps, TrackerPhase::FinalHeading)
