@@ -30,11 +30,11 @@ const AVERAGE_WINDOW: usize = 15;
 /// is kept until |r - r_rev| (at most the distance driven) reaches `direction_hysteresis`
 /// r_rev, at least `hysteresis_min_m` (on the boundary arc: the zigzag's outer radius;
 /// once the plan's announced stop is reached: `hysteresis_min_m`), never inside r_min; a
-/// reversal is taken only if the plan with the full cone D asks for it too; the word class and winding are kept while
-/// within `word_hysteresis` of the shortest. Within `terminal_m` of the goal, on its last
-/// S or T, it drives the chord to the goal from its position averaged over half a second
-/// (dead reckoning between the measurements); at the goal (by that average) it rotates in
-/// place to the goal heading, then stays Done.
+/// reversal is taken only if the plan with the full cone D asks for it too; the word class
+/// and winding are kept while within `word_hysteresis` of the shortest. Within
+/// `terminal_m` of the goal, on its last S or T, it drives the chord to the goal from its
+/// position averaged over half a second (dead reckoning between the measurements); at the
+/// goal (by that average) it rotates in place to the goal heading, then stays Done.
 #[derive(Debug, Clone)]
 pub struct ShortestPathTracker {
     params: TrackerParams,
