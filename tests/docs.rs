@@ -160,3 +160,76 @@ fn citations_are_read_across_lines_and_lists() {
     );
     assert_eq!(citations_of(text, "design.md"), ["6.1", "3"]);
 }
+
+/// Each workspace package's directory relative to the root (`crates/keepsight-ipc`,
+/// `tests`), from `cargo metadata`.
+fn package_dirs() -> Vec<String> {
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let out = std::process::Command::new(cargo)
+        .args([
+            "metadata",
+            "--no-deps",
+            "--format-version",
+            "1",
+            "--offline",
+        ])
+        .current_dir(workspace_root())
+        .output()
+        .expect("cargo metadata runs");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let meta: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let root = workspace_root();
+    let dirs: Vec<String> = meta["packages"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| {
+            let manifest = Path::new(p["manifest_path"].as_str().unwrap());
+            let dir = manifest.parent().unwrap().strip_prefix(&root).unwrap();
+            dir.to_string_lossy().into_owned()
+        })
+        .collect();
+    assert!(dirs.len() > 20, "{dirs:?}");
+    dirs
+}
+
+/// The rows of the markdown table that follows `heading` in `doc` (up to the next heading).
+fn table_after(doc: &str, heading: &str) -> String {
+    let start = doc
+        .find(heading)
+        .unwrap_or_else(|| panic!("no {heading:?}"));
+    let rest = &doc[start + heading.len()..];
+    let end = rest.find("\n#").unwrap_or(rest.len());
+    rest[..end]
+        .lines()
+        .filter(|l| l.starts_with("| `"))
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+#[test]
+fn readme_layout_and_the_crate_map_list_every_package() {
+    let root = workspace_root();
+    let read = |f: &str| std::fs::read_to_string(root.join(f)).unwrap();
+    let tables = [
+        (
+            "README.md ## Layout",
+            table_after(&read("README.md"), "## Layout"),
+        ),
+        (
+            "docs/architecture.md ## Crates",
+            table_after(&read("docs/architecture.md"), "## Crates"),
+        ),
+    ];
+    for dir in package_dirs() {
+        for (name, table) in &tables {
+            let listed =
+                table.contains(&format!("| `{dir}` |")) || table.contains(&format!("| `{dir}/` |"));
+            assert!(listed, "{name} does not list the package in {dir}");
+        }
+    }
+}

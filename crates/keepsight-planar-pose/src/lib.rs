@@ -8,7 +8,7 @@
 //! Gaussian prior and returns its covariance and [`Observability`]. A single column (two
 //! LEDs one above the other, or one LED) leaves a circle of poses: only a prior resolves it.
 //! [`identify_leds`] names unlabeled points (row by the sign of the elevation, column by u,
-//! the prior's prediction when that is ambiguous). docs/control.md, "Fewer than four LEDs:
+//! the prior's prediction when that is ambiguous). docs/control.md §10, "Fewer than four LEDs:
 //! the planar pose model", gives the equations.
 //!
 //! The crate takes plain numbers (focal lengths, principal point, camera height and forward
