@@ -320,12 +320,13 @@ fn package_builds_installs_runs_and_removes() {
         );
         return;
     }
-    // The binaries the test support built are current; package them.
-    keepsight_e2e::bin_dir();
+    // The binaries the test support built (in this test's profile) are current; package them.
+    let bins = keepsight_e2e::bin_dir();
     let ws = workspace();
     let out = run(Command::new(ws.join("scripts/package"))
         .current_dir(&ws)
-        .env("KEEPSIGHT_SKIP_BUILD", "1"));
+        .env("KEEPSIGHT_SKIP_BUILD", "1")
+        .env("KEEPSIGHT_PACKAGE_BIN_DIR", bins));
     let debs: Vec<std::path::PathBuf> = out
         .lines()
         .filter_map(|l| l.strip_prefix("package: target/debian/"))
