@@ -271,15 +271,7 @@ mod tests {
             row(2.0, -1.5, 0.6, DriveOut, false),
             row(3.0, -1.2, 0.1, Done, true),
         ];
-        let goal = Pose2 {
-            x_m: -1.2,
-            y_m: 0.0,
-            psi_rad: 0.0,
-        };
-        let th = ConvergenceThresholds {
-            position_m: 0.01,
-            heading_deg: 1.0,
-        };
+        let (goal, th) = paper_goal_and_thresholds();
         let m = evaluate(&rows, &goal, true, &th);
         assert_eq!(m.fov_violation_frames, 1);
         assert!((m.max_abs_phi_deg - 0.6f64.to_degrees()).abs() < 1e-9);
@@ -296,9 +288,8 @@ mod tests {
         assert!(!evaluate(&rows, &goal, false, &th).converged);
     }
 
-    #[test]
-    fn converged_means_reached_with_the_landmark_kept_in_view() {
-        use ControlMode::*;
+    /// The paper's goal, with a 1 cm / 1 deg convergence tolerance.
+    fn paper_goal_and_thresholds() -> (Pose2, ConvergenceThresholds) {
         let goal = Pose2 {
             x_m: -1.2,
             y_m: 0.0,
@@ -308,6 +299,13 @@ mod tests {
             position_m: 0.01,
             heading_deg: 1.0,
         };
+        (goal, th)
+    }
+
+    #[test]
+    fn converged_means_reached_with_the_landmark_kept_in_view() {
+        use ControlMode::*;
+        let (goal, th) = paper_goal_and_thresholds();
         let in_view = [
             row(0.0, -2.0, 0.2, Search, true),
             row(1.0, -1.2, 0.1, Done, true),
@@ -343,15 +341,7 @@ mod tests {
     #[test]
     fn convergence_follows_the_plant_not_the_record() {
         use ControlMode::*;
-        let goal = Pose2 {
-            x_m: -1.2,
-            y_m: 0.0,
-            psi_rad: 0.0,
-        };
-        let th = ConvergenceThresholds {
-            position_m: 0.01,
-            heading_deg: 1.0,
-        };
+        let (goal, th) = paper_goal_and_thresholds();
         // A record cut short far from the goal while the plant stands at the goal.
         let rows = [row(0.0, -2.0, 0.1, Search, true)];
         let at_goal = FinalState {
