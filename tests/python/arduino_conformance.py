@@ -16,20 +16,7 @@ import time
 from math import radians
 
 from ros_arduino_host import ArduinoHost
-
-
-class Checks:
-    def __init__(self):
-        self.failures = []
-        self.observed = {}
-
-    def see(self, name, value):
-        self.observed[name] = value
-        return value
-
-    def expect(self, ok, what):
-        if not ok:
-            self.failures.append(what)
+from conformance_checks import Checks
 
 
 def rate(host, seconds):

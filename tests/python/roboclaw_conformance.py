@@ -15,6 +15,7 @@ import sys
 import time
 
 from basicmicro import Basicmicro
+from conformance_checks import Checks
 
 ADDRESS = 0x80
 
@@ -22,20 +23,6 @@ ADDRESS = 0x80
 def signed32(raw):
     """The library returns 32-bit fields (18/19 speeds, 79) as unsigned words."""
     return raw - (1 << 32) if raw & 0x80000000 else raw
-
-
-class Checks:
-    def __init__(self):
-        self.failures = []
-        self.observed = {}
-
-    def see(self, name, value):
-        self.observed[name] = value
-        return value
-
-    def expect(self, ok, what):
-        if not ok:
-            self.failures.append(what)
 
 
 def packet_with_crc(dev, data):
