@@ -55,17 +55,15 @@ pub fn build_command(profile: &str) -> String {
 }
 
 /// The cargo profile of an executable laid out as cargo lays out its outputs
-/// (`<target>[/<triple>]/<profile dir>/NAME`, the target directory marked by `CACHEDIR.TAG`),
-/// or `None` when `exe` is not in a cargo target directory.
+/// (`<target>[/<triple>]/<profile dir>/NAME`, the profile directory holding cargo's
+/// `.fingerprint/`), or `None` when `exe` is not in a cargo target directory. (The target
+/// directory's CACHEDIR.TAG does not tell: cargo writes it only when it creates the directory.)
 fn cargo_profile_of(exe: &Path) -> Option<String> {
     let mut dir = exe.parent()?;
     if dir.file_name()? == "deps" || dir.file_name()? == "examples" {
         dir = dir.parent()?;
     }
-    let above = dir.parent()?;
-    let in_target =
-        above.join("CACHEDIR.TAG").is_file() || above.parent()?.join("CACHEDIR.TAG").is_file();
-    if !in_target {
+    if !dir.join(".fingerprint").is_dir() {
         return None;
     }
     Some(match dir.file_name()?.to_str()? {
@@ -80,8 +78,10 @@ mod tests {
 
     fn target_dir() -> tempfile::TempDir {
         let tmp = tempfile::tempdir().unwrap();
-        std::fs::create_dir_all(tmp.path().join("target/debug")).unwrap();
-        std::fs::write(tmp.path().join("target/CACHEDIR.TAG"), "").unwrap();
+        for profile in ["debug", "release", "x86_64-unknown-linux-gnu/bench"] {
+            std::fs::create_dir_all(tmp.path().join("target").join(profile).join(".fingerprint"))
+                .unwrap();
+        }
         tmp
     }
 

@@ -19,6 +19,9 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::OnceLock;
 
+/// The target triple this crate (and so the test linking it) was compiled for.
+pub const COMPILED_TRIPLE: &str = env!("KEEPSIGHT_TEST_SUPPORT_TRIPLE");
+
 /// Where and how the running test executable was built.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct BuildLayout {
@@ -46,14 +49,16 @@ impl BuildLayout {
             other => other.to_owned(),
         };
         let above = bin_dir.parent()?;
-        // Cargo marks the root of every target directory with CACHEDIR.TAG; one level deeper
-        // is `<target_dir>/<triple>/<profile>`, from a `--target` build.
-        let (target_dir, target) = if above.join("CACHEDIR.TAG").is_file() {
-            (above.to_path_buf(), None)
+        // A `--target` build puts the profile directory one level deeper, under a directory
+        // named after the triple the test was compiled for. (Markers such as CACHEDIR.TAG do
+        // not tell: cargo writes that one only when it creates the target directory itself.)
+        let (target_dir, target) = if above.file_name()? == COMPILED_TRIPLE {
+            (
+                above.parent()?.to_path_buf(),
+                Some(COMPILED_TRIPLE.to_owned()),
+            )
         } else {
-            let root = above.parent()?;
-            let triple = above.file_name()?.to_str()?.to_owned();
-            (root.to_path_buf(), Some(triple))
+            (above.to_path_buf(), None)
         };
         Some(BuildLayout {
             target_dir,
@@ -179,16 +184,32 @@ mod tests {
     fn a_cross_target_test_exe_keeps_its_triple() {
         let tmp = target_root();
         let root = tmp.path();
-        let exe = root.join("target/x86_64-unknown-linux-gnu/debug/deps/t-1");
+        let exe = root.join(format!("target/{COMPILED_TRIPLE}/debug/deps/t-1"));
         std::fs::create_dir_all(exe.parent().unwrap()).unwrap();
         let layout = BuildLayout::of_test_exe(&exe).unwrap();
         assert_eq!(layout.target_dir, root.join("target"));
-        assert_eq!(layout.target.as_deref(), Some("x86_64-unknown-linux-gnu"));
-        let args = layout.build_args(Path::new("/w/Cargo.toml"));
-        assert!(
-            args.windows(2)
-                .any(|w| w == ["--target", "x86_64-unknown-linux-gnu"])
+        assert_eq!(layout.target.as_deref(), Some(COMPILED_TRIPLE));
+        assert_eq!(
+            layout.bin_dir,
+            root.join(format!("target/{COMPILED_TRIPLE}/debug"))
         );
+        let args = layout.build_args(Path::new("/w/Cargo.toml"));
+        assert!(args.windows(2).any(|w| w == ["--target", COMPILED_TRIPLE]));
+    }
+
+    /// CI restores or pre-creates its target directory, so cargo never writes CACHEDIR.TAG
+    /// there: the layout must not depend on it (it did, and CI ran `--target target`).
+    #[test]
+    fn a_target_dir_without_cachedir_tag_is_still_the_target_dir() {
+        let root = tempfile::tempdir().unwrap();
+        let exe = root.path().join("target/release/deps/cli-1");
+        std::fs::create_dir_all(exe.parent().unwrap()).unwrap();
+        let layout = BuildLayout::of_test_exe(&exe).unwrap();
+        assert_eq!(layout.target_dir, root.path().join("target"));
+        assert_eq!(layout.target, None);
+        assert_eq!(layout.profile, "release");
+        let args = layout.build_args(Path::new("/w/Cargo.toml"));
+        assert!(!args.iter().any(|a| a == "--target"), "{args:?}");
     }
 
     #[test]
@@ -203,7 +224,7 @@ mod tests {
     fn this_test_exe_is_laid_out_as_cargo_does() {
         let exe = std::env::current_exe().unwrap();
         let layout = BuildLayout::of_test_exe(&exe).unwrap();
-        assert!(layout.target_dir.join("CACHEDIR.TAG").is_file());
+        assert!(layout.bin_dir.join(".fingerprint").is_dir(), "{layout:?}");
         assert!(exe.starts_with(&layout.bin_dir));
     }
 
@@ -250,11 +271,10 @@ mod tests {
         }
     }
 
-    /// A fresh directory with a cargo target directory marker at `target/`.
+    /// A fresh directory with an empty `target/` in it.
     fn target_root() -> tempfile::TempDir {
         let root = tempfile::tempdir().unwrap();
         std::fs::create_dir_all(root.path().join("target")).unwrap();
-        std::fs::write(root.path().join("target/CACHEDIR.TAG"), "").unwrap();
         root
     }
 }

@@ -316,8 +316,7 @@ fn a_missing_sibling_names_the_build_command_of_the_profile() {
         ("release", "cargo build --release --workspace --bins"),
     ] {
         let bin_dir = tmp.path().join("target").join(dir);
-        std::fs::create_dir_all(&bin_dir).unwrap();
-        std::fs::write(tmp.path().join("target/CACHEDIR.TAG"), "").unwrap();
+        std::fs::create_dir_all(bin_dir.join(".fingerprint")).unwrap();
         let alone = bin_dir.join("keepsight");
         std::fs::copy(keepsight_test_support::binary("keepsight"), &alone).unwrap();
         let out = Command::new(&alone)
