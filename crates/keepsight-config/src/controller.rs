@@ -14,6 +14,9 @@ pub enum ControlLaw {
     Ideal,
     /// Paper Sec. V: five-mode image-feedback law.
     FiveMode,
+    /// The shortest path that keeps the whole landmark in view, tracked from the image
+    /// (docs/control.md §8-§9).
+    ShortestPath,
 }
 
 /// Where the controller's measurements come from.
@@ -30,7 +33,7 @@ pub enum EstimatorKind {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ControllerConfig {
-    /// `ideal` or `five-mode`.
+    /// `ideal`, `five-mode` or `shortest-path`.
     pub law: ControlLaw,
     /// `vision` or `ground-truth`.
     pub estimator: EstimatorKind,

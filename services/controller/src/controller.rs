@@ -11,6 +11,7 @@ use crate::measurement::Measurement;
 use crate::output::ControlOutput;
 use crate::params::Params;
 use crate::sequence::{direction_sign, edge_for, initial_mode, theta_surface_reached};
+use crate::shortest_path::ShortestPathLaw;
 use keepsight_config::{Config, ControlLaw as LawKind};
 use keepsight_msgs::{ControlMode, ControllerFault, Direction};
 
@@ -19,6 +20,7 @@ fn law_for(p: &Params) -> Box<dyn ControlLaw> {
     match p.law {
         LawKind::Ideal => Box::new(IdealLaw::new(p)),
         LawKind::FiveMode => Box::new(FiveModeLaw),
+        LawKind::ShortestPath => Box::new(ShortestPathLaw::default()),
     }
 }
 
@@ -181,6 +183,14 @@ impl Controller {
         self.e_r_m = self.p.e_r_m(m.r_m);
         self.e_theta_rad = self.p.e_theta_rad(m.theta_rad);
         self.e_psi_rad = self.p.e_psi_rad(m.psi_rad);
+        if let Some(c) = self.law.command(&self.p, m) {
+            self.direction = c.direction;
+            if c.unreachable {
+                self.fault = ControllerFault::Unreachable;
+            }
+            self.set_mode(c.mode);
+            return (c.v_mps, c.omega_radps);
+        }
         if matches!(self.mode, ControlMode::Hold | ControlMode::Search) {
             self.set_mode(self.resume_mode);
         }

@@ -1,6 +1,7 @@
-//! keepsight's switched controllers: the paper's ideal law (Sec. IV) and its five-mode
-//! image-feedback law (Sec. V), clockwise and counter-clockwise, with the sign corrections of
-//! `docs/control.md` §2-§4 (each module says which).
+//! keepsight's controllers: the paper's ideal law (Sec. IV) and its five-mode image-feedback
+//! law (Sec. V), clockwise and counter-clockwise, with the sign corrections of
+//! `docs/control.md` §2-§4 (each module says which), and the shortest-path law that keeps
+//! the landmark in view (docs/control.md §8-§9).
 //!
 //! Pure library: [`Controller::update`] maps one [`Measurement`] to one [`ControlOutput`];
 //! [`ControllerNode::step`] maps one `vision/pose` sample to the `control/command` and
@@ -18,16 +19,18 @@ mod node;
 mod output;
 mod params;
 pub mod sequence;
+pub mod shortest_path;
 
 pub use controller::{Controller, control_law_for};
 pub use edge::Edge;
 pub use five_mode::FiveModeLaw;
 pub use ideal::IdealLaw;
-pub use law::ControlLaw;
+pub use law::{ControlLaw, LawCommand};
 pub use measurement::{Measurement, bearing_of_u};
 pub use node::{ControlStep, ControllerNode};
 pub use output::ControlOutput;
 pub use params::Params;
+pub use shortest_path::ShortestPathLaw;
 
 #[cfg(test)]
 mod tests;

@@ -4,6 +4,7 @@
 
 mod bench;
 mod check;
+mod plan;
 mod replay;
 mod run;
 mod sweep;
@@ -38,6 +39,9 @@ pub enum Command {
     /// Replay a `run --record` MCAP file through the pose estimator and controller and
     /// compare their poses and commands with the recorded ones.
     Replay(replay::ReplayArgs),
+    /// The shortest path that keeps the landmark in view, beside the path the configured
+    /// law drives.
+    Plan(plan::PlanArgs),
     /// Run many start poses in one process (no IPC) and write sweep.csv and sweep.svg.
     Sweep(sweep::SweepArgs),
     /// Latency benchmark: transport (zero-copy vs socket), pipeline, compute.
@@ -85,6 +89,7 @@ pub fn dispatch(cli: Cli) -> Result<ExitCode, CliError> {
         Command::Teach(args) => bench::media("teach", &args),
         Command::Record(args) => bench::media("record", &args),
         Command::Replay(args) => replay::run(&args),
+        Command::Plan(args) => plan::run(&args),
         Command::Sweep(args) => sweep::run(&args),
         Command::Bench(args) => bench::run(&args),
         Command::Calibrate(args) => bench::media("calibrate", &args),
