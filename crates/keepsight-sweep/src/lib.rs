@@ -6,6 +6,7 @@
 pub mod closed_loop;
 pub mod map;
 pub mod plan_map;
+pub mod planned;
 pub mod sweep;
 
 pub use closed_loop::{SimRun, evaluate_run, simulate};

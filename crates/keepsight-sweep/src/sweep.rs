@@ -4,6 +4,7 @@
 use crate::closed_loop::evaluate_run;
 use crate::closed_loop::simulate;
 use crate::metrics::RunMetrics;
+use crate::planned::{PlannedPath, path_over_planned, planned_path};
 use keepsight_config::{Config, ConfigError, PoseConfig};
 use keepsight_engine::{Engine, EngineError};
 use keepsight_geometry::Polar;
@@ -13,7 +14,7 @@ use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// `sweep.csv`'s header (docs/design.md §6.2).
-pub const SWEEP_HEADER: [&str; 11] = [
+pub const SWEEP_HEADER: [&str; 14] = [
     "x",
     "y",
     "psi_deg",
@@ -25,6 +26,9 @@ pub const SWEEP_HEADER: [&str; 11] = [
     "fov_violation_frames",
     "path_length_m",
     "sim_time_s",
+    "planned_length_m",
+    "path_over_planned",
+    "planner_word",
 ];
 
 /// One start pose (world metres, heading in degrees), as in a `--starts` CSV row.
@@ -47,6 +51,15 @@ pub struct SweepRow {
     pub metrics: RunMetrics,
     /// Plant steps with an LED outside the image (after first acquisition).
     pub fov_violation_steps: u64,
+    /// The shortest path from this start (`None` where the planner has none).
+    pub planned: Option<PlannedPath>,
+}
+
+impl SweepRow {
+    /// path_length_m / L*, `None` without a plan.
+    pub fn path_over_planned(&self) -> Option<f64> {
+        path_over_planned(self.metrics.path_length_m, self.planned.as_ref())
+    }
 }
 
 /// Why a sweep could not run.
@@ -194,6 +207,7 @@ impl SweepPlan {
                             start: starts[i],
                             metrics: evaluate_run(cfg, &run),
                             fov_violation_steps: run.fov_violation_steps,
+                            planned: planned_path(cfg),
                         };
                         results.lock().expect("no worker panicked")[i] = Some(row);
                         on_done();
@@ -229,10 +243,26 @@ pub fn write_sweep_csv<W: Write>(out: W, rows: &[SweepRow]) -> csv::Result<()> {
             m.fov_violation_frames.to_string(),
             m.path_length_m.to_string(),
             m.sim_time_s.to_string(),
+            r.planned
+                .as_ref()
+                .map_or(String::new(), |p| p.length_m.to_string()),
+            r.path_over_planned()
+                .map_or(String::new(), |x| x.to_string()),
+            r.planned.as_ref().map_or(String::new(), |p| p.word.clone()),
         ])?;
     }
     w.flush()?;
     Ok(())
+}
+
+/// The median of `values`, `None` when empty.
+fn median(mut values: Vec<f64>) -> Option<f64> {
+    values.sort_by(f64::total_cmp);
+    match values.len() {
+        0 => None,
+        n if n % 2 == 1 => Some(values[n / 2]),
+        n => Some(0.5 * (values[n / 2 - 1] + values[n / 2])),
+    }
 }
 
 /// Aggregate numbers of a sweep (`sweep_summary.json`).
@@ -259,6 +289,12 @@ pub struct SweepSummary {
     pub fov_violation_steps: u64,
     /// Median path length over all runs, metres.
     pub median_path_length_m: f64,
+    /// Median of path_length_m / L* over the runs with a plan (`null` without any).
+    pub median_path_over_planned: Option<f64>,
+    /// Largest path_length_m / L* over the converged runs whose shortest path has no
+    /// boundary arc, and over those whose has one (`null` without such runs): the
+    /// shortest-path law's targets are 1.05 and 1.15.
+    pub worst_path_over_planned: [Option<f64>; 2],
     /// Longest simulated run, seconds.
     pub max_sim_time_s: f64,
     /// Wall time of the whole sweep, seconds.
@@ -269,12 +305,18 @@ impl SweepSummary {
     /// Summarizes `rows`; `wall_time_s` is the sweep's own wall time.
     pub fn of(rows: &[SweepRow], wall_time_s: f64) -> Self {
         let max = |f: &dyn Fn(&SweepRow) -> f64| rows.iter().map(f).fold(0.0, f64::max);
-        let mut paths: Vec<f64> = rows.iter().map(|r| r.metrics.path_length_m).collect();
-        paths.sort_by(f64::total_cmp);
-        let median = match paths.len() {
-            0 => 0.0,
-            n if n % 2 == 1 => paths[n / 2],
-            n => 0.5 * (paths[n / 2 - 1] + paths[n / 2]),
+        let median_path_m =
+            median(rows.iter().map(|r| r.metrics.path_length_m).collect()).unwrap_or(0.0);
+        let worst_ratio = |arc: bool| {
+            rows.iter()
+                .filter(|r| r.metrics.converged)
+                .filter(|r| {
+                    r.planned
+                        .as_ref()
+                        .is_some_and(|p| p.has_boundary_arc == arc)
+                })
+                .filter_map(SweepRow::path_over_planned)
+                .reduce(f64::max)
         };
         let converged = rows.iter().filter(|r| r.metrics.converged).count();
         let reached_with_fov_violations = rows
@@ -291,7 +333,13 @@ impl SweepSummary {
             worst_max_abs_phi_deg: max(&|r| r.metrics.max_abs_phi_deg),
             fov_violation_frames: rows.iter().map(|r| r.metrics.fov_violation_frames).sum(),
             fov_violation_steps: rows.iter().map(|r| r.fov_violation_steps).sum(),
-            median_path_length_m: median,
+            median_path_length_m: median_path_m,
+            median_path_over_planned: median(
+                rows.iter()
+                    .filter_map(SweepRow::path_over_planned)
+                    .collect(),
+            ),
+            worst_path_over_planned: [worst_ratio(false), worst_ratio(true)],
             max_sim_time_s: max(&|r| r.metrics.sim_time_s),
             wall_time_s,
         }

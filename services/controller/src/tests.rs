@@ -302,3 +302,55 @@ fn a_rehearsal_leaves_the_node_and_every_later_command_unchanged() {
         }
     }
 }
+
+#[test]
+fn the_shortest_path_law_rotates_onto_its_spiral_first_then_drives() {
+    let cfg = config("shortest-path", &[]);
+    let mut c = Controller::new(&cfg);
+    // The paper start (r 2.75 m, theta 240 deg) with the landmark centred: the plan is
+    // T*A*T, the first T at the FOV edge, so the law first turns in place.
+    let start = cfg.scenario.start.to_pose();
+    let out = c.update(&measure(&cfg, &start), 0.0);
+    assert_eq!(out.mode, ControlMode::RotateToEdge, "{out:?}");
+    assert_eq!(out.v_mps, 0.0);
+    assert_eq!(out.fault, ControllerFault::None);
+    // D_eff: the cone the whole square stays inside, below the five-mode law's phi~.
+    let d_eff = c.phi_edge_rad();
+    assert!(
+        d_eff > 10f64.to_radians() && d_eff < 20f64.to_radians(),
+        "{d_eff}"
+    );
+    // Standing on the spiral's bearing, it drives.
+    let polar = Polar::of(&start);
+    for sign in [1.0, -1.0] {
+        let mut c = Controller::new(&cfg);
+        let on_edge = pose(
+            polar.r_m,
+            polar.theta_rad.to_degrees(),
+            sign * d_eff.to_degrees(),
+        );
+        let mut out = c.update(&measure(&cfg, &on_edge), 0.0);
+        for k in 1..5 {
+            out = c.update(&measure(&cfg, &on_edge), k as f64 / 30.0);
+        }
+        if matches!(out.mode, ControlMode::DriveIn | ControlMode::DriveOut) {
+            assert!(out.v_mps != 0.0, "{out:?}");
+            return;
+        }
+    }
+    panic!("the law never drove from the spiral's bearing");
+}
+
+#[test]
+fn a_start_the_planner_refuses_holds_with_fault_unreachable() {
+    // An edge target at the optical axis (a margin of the whole half FOV) leaves no cone
+    // to plan in; validation keeps a config from asking for it, so set the parameter.
+    let cfg = config("shortest-path", &[]);
+    let mut p = Params::from_config(&cfg);
+    p.edge_bearing_rad = 0.0;
+    let mut c = Controller::from_params(p);
+    let out = c.update(&measure(&cfg, &cfg.scenario.start.to_pose()), 0.0);
+    assert_eq!((out.v_mps, out.omega_radps), (0.0, 0.0));
+    assert_eq!(out.mode, ControlMode::Hold);
+    assert_eq!(out.fault, ControllerFault::Unreachable);
+}

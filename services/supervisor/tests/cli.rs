@@ -98,13 +98,16 @@ fn sweep_writes_csv_svg_and_summary() {
     let mut lines = csv.lines();
     assert_eq!(
         lines.next().unwrap(),
-        "x,y,psi_deg,converged,verdict,final_position_error_m,final_heading_error_deg,max_abs_phi_deg,fov_violation_frames,path_length_m,sim_time_s"
+        "x,y,psi_deg,converged,verdict,final_position_error_m,final_heading_error_deg,max_abs_phi_deg,fov_violation_frames,path_length_m,sim_time_s,planned_length_m,path_over_planned,planner_word"
     );
     let rows: Vec<&str> = lines.collect();
     assert_eq!(rows.len(), 3);
     for row in &rows {
         let cols: Vec<&str> = row.split(',').collect();
-        assert_eq!(cols.len(), 11);
+        assert_eq!(cols.len(), 14);
+        // The five-mode law drives a longer way than the shortest path from every start.
+        let over: f64 = cols[12].parse().unwrap();
+        assert!(over > 1.0, "{row}");
         assert_eq!(cols[3], "true", "{row}");
         assert_eq!(cols[4], "converged", "{row}");
         assert_eq!(cols[8], "0", "{row}");
@@ -329,4 +332,70 @@ fn a_missing_sibling_names_the_build_command_of_the_profile() {
         assert!(line.contains("keepsight-media"), "{line}");
         assert!(line.contains(&format!("`{command}`")), "{dir}: {line}");
     }
+}
+
+/// `plan` prints the shortest path and the configured law's path beside it, and draws both.
+#[test]
+fn plan_prints_the_shortest_path_beside_the_law_path() {
+    let dir = tempfile::tempdir().unwrap();
+    let svg = dir.path().join("plan.svg");
+    let paper = config_path("paper.toml");
+    let plan = |law: &str, extra: &[&str]| {
+        let set = format!("controller.law=\"{law}\"");
+        let mut args = vec![
+            "plan",
+            paper.to_str().unwrap(),
+            "--set",
+            "controller.estimator=\"ground-truth\"",
+            "--set",
+            &set,
+        ];
+        args.extend_from_slice(extra);
+        let out = keepsight(&args);
+        assert!(out.status.success(), "{out:?}");
+        String::from_utf8(out.stdout).unwrap()
+    };
+    let json: serde_json::Value = serde_json::from_str(&plan(
+        "five-mode",
+        &["--json", "--svg", svg.to_str().unwrap()],
+    ))
+    .unwrap();
+    assert_eq!(json["word"], "T*A*T", "{json}");
+    let l_star = json["length_m"].as_f64().unwrap();
+    assert!(l_star > 4.0 && l_star < 5.0, "{json}");
+    assert!(json["driven_length_m"].as_f64().unwrap() >= l_star);
+    assert_eq!(json["law"], "five-mode");
+    assert_eq!(json["law_converged"], true);
+    assert!(json["law_over_planned"].as_f64().unwrap() > 1.2, "{json}");
+    let drawn = std::fs::read_to_string(&svg).unwrap();
+    assert!(drawn.contains("shortest path T*A*T") && drawn.contains("five-mode law drives"));
+    // The shortest-path law drives close to it (a boundary arc: within 1.15 L*).
+    let text = plan("shortest-path", &[]);
+    assert!(text.contains("word = \"T*A*T\""), "{text}");
+    let over: f64 = text
+        .lines()
+        .find_map(|l| l.strip_prefix("law_over_planned = "))
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!(over > 1.0 && over <= 1.15, "{text}");
+}
+
+/// An unknown law is bad input: one line naming the key and the three laws, exit 2.
+#[test]
+fn plan_rejects_an_unknown_law_with_exit_2() {
+    let paper = config_path("paper.toml");
+    let out = keepsight(&[
+        "plan",
+        paper.to_str().unwrap(),
+        "--set",
+        "controller.law=\"shortest\"",
+    ]);
+    assert_eq!(out.status.code(), Some(2), "{out:?}");
+    let line = stderr_line(&out);
+    assert!(line.contains("controller.law"), "{line}");
+    assert!(
+        line.contains("shortest-path") && line.contains("five-mode"),
+        "{line}"
+    );
 }

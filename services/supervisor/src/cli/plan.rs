@@ -4,10 +4,9 @@
 
 use super::CliError;
 use clap::Args;
-use keepsight_controller::Params;
-use keepsight_controller::shortest_path::square_input;
-use keepsight_planner::{Point, SquarePlan, plan_for_square, sample_path};
+use keepsight_planner::sample_path;
 use keepsight_sweep::plan_map::{Polyline, plan_map};
+use keepsight_sweep::planned::{PlannedPath, square_plan};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -33,9 +32,7 @@ const SAMPLE_STEP_M: f64 = 0.01;
 /// Plans, drives, prints and draws.
 pub fn run(args: &PlanArgs) -> Result<ExitCode, CliError> {
     let config = keepsight_config::load(&args.config, &args.set)?;
-    let start = config.scenario.start.to_pose();
-    let params = Params::from_config(&config);
-    let plan = plan_for_square(&square_input(&params, Point::new(start.x_m, start.y_m)))
+    let plan = square_plan(&config)
         .map_err(|e| CliError::BadInput(format!("{}: scenario: {e}", args.config.display())))?;
     let run = keepsight::simulate(&config).map_err(|e| {
         CliError::BadInput(format!(
@@ -45,7 +42,13 @@ pub fn run(args: &PlanArgs) -> Result<ExitCode, CliError> {
     })?;
     let metrics = keepsight::evaluate_run(&config, &run);
     let law = keepsight_controller::control_law_for(&config).name();
-    let report = PlanReport::new(&plan, law, metrics.path_length_m, metrics.converged);
+    let report = PlanReport {
+        planned: PlannedPath::of(&plan),
+        law: law.to_owned(),
+        law_path_length_m: metrics.path_length_m,
+        law_converged: metrics.converged,
+        law_over_planned: metrics.path_length_m / plan.plan.length_m,
+    };
     if args.json {
         outln!("{}", report.json());
     } else {
@@ -74,14 +77,11 @@ pub fn run(args: &PlanArgs) -> Result<ExitCode, CliError> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// What `plan` prints.
+/// What `plan` prints: the planned path and what the configured law drove.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 struct PlanReport {
-    word: String,
-    length_m: f64,
-    driven_length_m: f64,
-    r_min_m: f64,
-    d_eff_deg: f64,
+    #[serde(flatten)]
+    planned: PlannedPath,
     law: String,
     law_path_length_m: f64,
     law_converged: bool,
@@ -89,32 +89,19 @@ struct PlanReport {
 }
 
 impl PlanReport {
-    fn new(plan: &SquarePlan, law: &str, law_path_length_m: f64, law_converged: bool) -> Self {
-        PlanReport {
-            word: plan.plan.word.clone(),
-            length_m: plan.plan.length_m,
-            driven_length_m: plan.plan.driven_length_m,
-            r_min_m: plan.r_min_m,
-            d_eff_deg: plan.d_eff_rad.to_degrees(),
-            law: law.to_owned(),
-            law_path_length_m,
-            law_converged,
-            law_over_planned: law_path_length_m / plan.plan.length_m,
-        }
-    }
-
     fn json(&self) -> String {
         serde_json::to_string(self).expect("plain numbers and strings serialise")
     }
 
     fn lines(&self) -> String {
+        let p = &self.planned;
         format!(
             "word = \"{}\"\nlength_m = {:.4}  (L*)\ndriven_length_m = {:.4}  (with the boundary zigzags)\nr_min_m = {:.4}\nd_eff_deg = {:.3}\nlaw = \"{}\"\nlaw_path_length_m = {:.4}\nlaw_converged = {}\nlaw_over_planned = {:.3}\n",
-            self.word,
-            self.length_m,
-            self.driven_length_m,
-            self.r_min_m,
-            self.d_eff_deg,
+            p.word,
+            p.length_m,
+            p.driven_length_m,
+            p.r_min_m,
+            p.d_eff_deg,
             self.law,
             self.law_path_length_m,
             self.law_converged,

@@ -46,8 +46,17 @@ pub struct Summary {
     pub stop_reason: &'static str,
     /// `lockstep` or `realtime`.
     pub timing: &'static str,
-    /// `ideal` or `five-mode`.
+    /// `ideal`, `five-mode` or `shortest-path`.
     pub law: &'static str,
+    /// L*: the length of the shortest path that keeps the whole landmark in view from
+    /// `scenario.start` to the goal (docs/control.md §8), metres; `null` where the planner
+    /// has none.
+    pub planned_length_m: Option<f64>,
+    /// path_length_m / planned_length_m.
+    pub path_over_planned: Option<f64>,
+    /// The planner's word, D_eff and r_min for this start (the shortest-path law's
+    /// parameters, whichever law ran).
+    pub planner: Option<keepsight_sweep::planned::PlannedPath>,
     /// `vision` or `ground-truth`.
     pub estimator: &'static str,
     /// The run namespace.
@@ -145,8 +154,15 @@ impl Summary {
             .iter()
             .filter_map(|f| f.stop_latency_ms)
             .fold(None, |m: Option<f64>, v| Some(m.map_or(v, |m| m.max(v))));
+        let planner = keepsight_sweep::planned::planned_path(config);
         Summary {
             frames_per_wall_second: metrics.frames as f64 / wall_time_s.max(1e-9),
+            planned_length_m: planner.as_ref().map(|p| p.length_m),
+            path_over_planned: keepsight_sweep::planned::path_over_planned(
+                metrics.path_length_m,
+                planner.as_ref(),
+            ),
+            planner,
             metrics,
             wall_time_s,
             stop_reason: stop.name(),
