@@ -88,6 +88,57 @@ pub struct ControllerConfig {
     pub search_omega_radps: f64,
     /// The search gives up (holds, fault `pose-invalid`) after rotating this many full turns.
     pub search_max_turns: f64,
+    /// `[controller.shortest_path]`: the shortest-path law's own keys (read by that law,
+    /// by `keepsight plan` and for `summary.json`'s `planned_length_m`).
+    pub shortest_path: ShortestPathConfig,
+}
+
+/// `[controller.shortest_path]`: the planner and tracker of `law = "shortest-path"`
+/// (docs/control.md §8-§9).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ShortestPathConfig {
+    /// Every LED is kept at least this far inside the image border: the planner's cone is
+    /// D_eff = hfov/2 - atan(L / (2 r_min)) - margin, degrees.
+    pub edge_margin_deg: f64,
+    /// The goal position counts as reached when the averaged measured distance to it is
+    /// below this, metres.
+    pub goal_position_tolerance_m: f64,
+    /// Largest zigzag ratio q of a boundary arc (path length of a zigzag over the arc's):
+    /// closer to 1 is shorter, with more reversals.
+    pub zigzag_q: f64,
+}
+
+impl Default for ShortestPathConfig {
+    fn default() -> Self {
+        ShortestPathConfig {
+            edge_margin_deg: 1.0,
+            goal_position_tolerance_m: 0.001,
+            zigzag_q: 1.15,
+        }
+    }
+}
+
+impl ShortestPathConfig {
+    fn validate(&self, v: &mut Validator) {
+        v.in_range(
+            "controller.shortest_path.edge_margin_deg",
+            self.edge_margin_deg,
+            0.0,
+            20.0,
+        );
+        v.positive_at_most(
+            "controller.shortest_path.goal_position_tolerance_m",
+            self.goal_position_tolerance_m,
+            0.1,
+            "m",
+        );
+        v.check(
+            self.zigzag_q.is_finite() && self.zigzag_q > 1.0 && self.zigzag_q <= 2.0,
+            "controller.shortest_path.zigzag_q",
+            || format!("must be within (1, 2], got {}", self.zigzag_q),
+        );
+    }
 }
 
 impl Default for ControllerConfig {
@@ -115,6 +166,7 @@ impl Default for ControllerConfig {
             invalid_poses_before_search: 5,
             search_omega_radps: 0.4,
             search_max_turns: 1.5,
+            shortest_path: ShortestPathConfig::default(),
         }
     }
 }
@@ -238,6 +290,7 @@ impl ControllerConfig {
             1_000.0,
             "turns",
         );
+        self.shortest_path.validate(v);
     }
 }
 
@@ -248,6 +301,14 @@ mod tests {
     fn err(overrides: &[&str]) -> ConfigError {
         let ov: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
         parse("t.toml", "", &ov).expect_err("config should be rejected")
+    }
+
+    #[test]
+    fn shortest_path_keys_are_checked_by_name() {
+        let e = err(&["controller.shortest_path.zigzag_q=1.0"]);
+        assert_eq!(e.key, "controller.shortest_path.zigzag_q");
+        let e = err(&["controller.shortest_path.edge_margin_deg=-1.0"]);
+        assert_eq!(e.key, "controller.shortest_path.edge_margin_deg");
     }
 
     #[test]

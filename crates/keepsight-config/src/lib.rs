@@ -23,7 +23,7 @@ pub use camera::{
     CameraBackend, CameraConfig, DeviceCameraConfig, DistractorConfig, FileCameraConfig,
     FilePlayback, GstreamerCameraConfig, MAX_GSTREAMER_PIPELINE_BYTES, SyntheticCameraConfig,
 };
-pub use controller::{ControlLaw, ControllerConfig, EstimatorKind};
+pub use controller::{ControlLaw, ControllerConfig, EstimatorKind, ShortestPathConfig};
 pub use duration::{duration_from_ms, duration_from_s};
 pub use estimator::{EstimatorConfig, PoseFilter, PoseMethod};
 pub use landmark::LandmarkConfig;

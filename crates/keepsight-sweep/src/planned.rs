@@ -1,7 +1,7 @@
 //! L*, the shortest path that keeps the whole landmark in view from a config's start
 //! (docs/control.md §8), as `keepsight plan`, `summary.json` and `sweep.csv` report it: with
 //! the planner parameters the shortest-path law would use (the camera's FOV, the landmark's
-//! side and `controller.edge_margin_deg`), whichever law the run drives.
+//! side and `[controller.shortest_path]`), whichever law the run drives.
 
 use keepsight_config::Config;
 use keepsight_controller::Params;
@@ -73,8 +73,8 @@ mod tests {
         let p = planned_path(&cfg).unwrap();
         assert_eq!(p.word, "T*A*T");
         assert!(p.has_boundary_arc);
-        // 3 deg margin: D_eff = 30 - atan(0.2 / r_min) - 3 deg.
-        let d_eff = 30.0 - (0.2 / p.r_min_m).atan().to_degrees() - 3.0;
+        // The 1 deg margin of [controller.shortest_path]: D_eff = 30 - atan(0.2 / r_min) - 1.
+        let d_eff = 30.0 - (0.2 / p.r_min_m).atan().to_degrees() - 1.0;
         assert!((p.d_eff_deg - d_eff).abs() < 1e-9, "{p:?}");
         assert!(p.length_m > 4.0 && p.length_m < 5.0, "{p:?}");
         assert!(p.driven_length_m >= p.length_m);

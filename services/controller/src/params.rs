@@ -1,7 +1,7 @@
 //! The controller's parameters, resolved once from a [`Config`]: the annulus, the goal in
 //! polar form, gains, tolerances and the image-edge geometry.
 
-use keepsight_config::{Config, ControlLaw};
+use keepsight_config::{Config, ControlLaw, ShortestPathConfig};
 use keepsight_geometry::{CameraIntrinsics, Polar, wrap_angle};
 
 /// Resolved parameters (SI units, radians).
@@ -70,6 +70,9 @@ pub struct Params {
     /// Landmark bearing seen from the configured start pose, the search's prior direction
     /// before the landmark was ever seen.
     pub start_bearing_rad: f64,
+    /// `[controller.shortest_path]`: the shortest-path law's margin, goal tolerance and
+    /// zigzag ratio.
+    pub shortest_path: ShortestPathConfig,
 }
 
 impl Params {
@@ -108,6 +111,7 @@ impl Params {
             search_max_rad: c.search_max_turns * std::f64::consts::TAU,
             intrinsics,
             start_bearing_rad: Polar::of(&config.scenario.start.to_pose()).phi_rad,
+            shortest_path: c.shortest_path.clone(),
         }
     }
 

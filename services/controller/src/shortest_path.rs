@@ -4,8 +4,9 @@
 //!
 //! At the first valid pose the law fixes the planner's inner radius r_min and the cone
 //! D_eff = hfov/2 - atan(L / (2 r_min)) - margin (docs/control.md §8.6) with
-//! [`plan_for_square`], from the measured start; the margin is `controller.edge_margin_deg`,
-//! the same margin the five-mode law keeps. From then on [`ShortestPathTracker`] maps each
+//! [`plan_for_square`], from the measured start; the margin is
+//! `controller.shortest_path.edge_margin_deg` (1 deg by default: the tracker holds the cone
+//! to within a few hundredths of a degree). From then on [`ShortestPathTracker`] maps each
 //! measurement (r, theta and the image bearing phi of the landmark's centre, from the
 //! extreme LEDs' columns as in the five-mode law) to (v, omega). Its phases show as the
 //! modes of Fig. 5 they resemble: rotating in place as `rotate-to-edge`, driving forward as
@@ -18,8 +19,8 @@ use crate::measurement::Measurement;
 use crate::params::Params;
 use keepsight_msgs::{ControlMode, Direction};
 use keepsight_planner::{
-    DEFAULT_ZIGZAG_Q, Point, ShortestPathTracker, SquareInput, SquarePlan, TrackerGoal,
-    TrackerMeasurement, TrackerParams, TrackerPhase, plan_for_square,
+    Point, ShortestPathTracker, SquareInput, SquarePlan, TrackerGoal, TrackerMeasurement,
+    TrackerParams, TrackerPhase, plan_for_square,
 };
 
 /// The shortest-path law: a [`ShortestPathTracker`] set up at the first valid measurement.
@@ -30,29 +31,32 @@ pub struct ShortestPathLaw {
     tracker: Option<ShortestPathTracker>,
 }
 
-/// The planner's input for a start at `m` and the goal of `p`: half the camera's horizontal
-/// FOV, the landmark's side, the five-mode law's edge margin and the default zigzag ratio.
+/// The planner's input for a start at `start` and the goal of `p`: half the camera's
+/// horizontal FOV, the landmark's side and `[controller.shortest_path]`'s edge margin and
+/// zigzag ratio.
 pub fn square_input(p: &Params, start: Point) -> SquareInput {
     SquareInput {
         start,
         goal: Point::from_polar(p.r_star_m, p.theta_star_rad),
         half_hfov_rad: p.intrinsics.half_hfov_rad(),
         side_m: 2.0 * p.landmark_half_side_m,
-        margin_rad: p.intrinsics.half_hfov_rad() - p.edge_bearing_rad,
-        zigzag_q: DEFAULT_ZIGZAG_Q,
+        margin_rad: p.shortest_path.edge_margin_deg.to_radians(),
+        zigzag_q: p.shortest_path.zigzag_q,
     }
 }
 
 /// The tracker's parameters for `plan` under the limits of `p`: the plan's D_eff and r_min,
-/// the control period, the speed, turn-rate and acceleration limits and the goal
-/// tolerances of `[controller]`; the tracker's own defaults for the rest (docs/control.md §9).
+/// the control period, the speed, turn-rate and acceleration limits, the goal heading
+/// tolerance of `[controller]` and the goal position tolerance of
+/// `[controller.shortest_path]`; the tracker's own defaults for the rest (docs/control.md §9).
 pub fn tracker_params(p: &Params, plan: &SquarePlan) -> TrackerParams {
     TrackerParams {
         period_s: p.period_s,
         v_max_mps: p.v_max_mps,
         omega_max_radps: p.omega_max_radps,
         accel_max_mps2: p.accel_max_mps2,
-        position_tolerance_m: p.goal_position_tolerance_m,
+        position_tolerance_m: p.shortest_path.goal_position_tolerance_m,
+        zigzag_q: p.shortest_path.zigzag_q,
         heading_tolerance_rad: p.goal_heading_tolerance_rad,
         ..TrackerParams::new(plan.d_eff_rad, plan.r_min_m)
     }

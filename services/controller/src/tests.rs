@@ -343,11 +343,11 @@ fn the_shortest_path_law_rotates_onto_its_spiral_first_then_drives() {
 
 #[test]
 fn a_start_the_planner_refuses_holds_with_fault_unreachable() {
-    // An edge target at the optical axis (a margin of the whole half FOV) leaves no cone
-    // to plan in; validation keeps a config from asking for it, so set the parameter.
+    // A margin of the whole half FOV leaves no cone to plan in; validation keeps a config
+    // from asking for it, so set the parameter.
     let cfg = config("shortest-path", &[]);
     let mut p = Params::from_config(&cfg);
-    p.edge_bearing_rad = 0.0;
+    p.shortest_path.edge_margin_deg = 30.0;
     let mut c = Controller::from_params(p);
     let out = c.update(&measure(&cfg, &cfg.scenario.start.to_pose()), 0.0);
     assert_eq!((out.v_mps, out.omega_radps), (0.0, 0.0));
