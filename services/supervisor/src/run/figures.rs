@@ -1,10 +1,11 @@
-//! `trajectory.svg` (path, annulus, switching surfaces, landmark, FOV wedges at intervals)
+//! `trajectory.svg` (path, the shortest path from the start, annulus, switching surfaces,
+//! landmark, FOV wedges at intervals)
 //! and `errors.svg` (e_r and e_theta over time), like the paper's Fig. 6.
 
 use crate::output::save_svg;
 use crate::trajectory::TrajectoryRow;
 use keepsight_config::Config;
-use keepsight_report::plot::{PlotError, draw_legend, world_map};
+use keepsight_report::plot::{PlotError, WorldChart, draw_legend, world_map};
 use plotters::prelude::*;
 use std::path::Path;
 
@@ -55,6 +56,7 @@ pub fn trajectory_svg(
             .map_err(|e| err(&e))?
             .label("path")
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED.stroke_width(2)));
+        draw_shortest_path(&mut chart, config).map_err(|e| err(&e))?;
         if let Some(first) = rows.first() {
             chart
                 .draw_series(std::iter::once(Circle::new(
@@ -136,4 +138,28 @@ pub fn errors_svg(path: &Path, config: &Config, rows: &[TrajectoryRow]) -> Resul
         root.present().map_err(|e| err(&e))?;
     }
     save_svg(path, &svg)
+}
+
+/// The shortest path that keeps the landmark in view from `scenario.start` (docs/control.md
+/// §8), in green beside the driven path; nothing where the planner has none.
+fn draw_shortest_path(chart: &mut WorldChart<'_, '_>, config: &Config) -> Result<(), String> {
+    let Ok(plan) = keepsight_sweep::planned::square_plan(config) else {
+        return Ok(());
+    };
+    let Ok(samples) = keepsight_planner::sample_path(&plan.plan, 0.01) else {
+        return Ok(());
+    };
+    let green = RGBColor(0x1a, 0x9e, 0x3f);
+    chart
+        .draw_series(LineSeries::new(
+            samples.iter().map(|s| (s.at.x_m, s.at.y_m)),
+            green.stroke_width(1),
+        ))
+        .map_err(|e| e.to_string())?
+        .label(format!(
+            "shortest path {} (L* {:.2} m)",
+            plan.plan.word, plan.plan.length_m
+        ))
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], green.stroke_width(1)));
+    Ok(())
 }

@@ -297,6 +297,17 @@ fn report_md(config: &Config, s: &Summary) -> String {
         ),
         ("FOV-violation frames", m.fov_violation_frames.to_string()),
         ("path length", format!("{:.3} m", m.path_length_m)),
+        (
+            "shortest path (L*) from the start",
+            s.planner.as_ref().map_or("n/a".into(), |p| {
+                format!(
+                    "{:.3} m, {} (path / L* = {:.3})",
+                    p.length_m,
+                    p.word,
+                    m.path_length_m / p.length_m
+                )
+            }),
+        ),
         ("mode switches", m.mode_switches.to_string()),
         ("restarts", s.restarts.to_string()),
         (
