@@ -6,39 +6,23 @@
 mod common;
 
 use common::{load, run};
-use keepsight_controller::Params;
-use keepsight_controller::shortest_path::square_input;
-use keepsight_planner::{Piece, Point, SquarePlan, plan_for_square};
-
-/// The plan the law makes from the config's start.
-fn planned(cfg: &keepsight_config::Config) -> SquarePlan {
-    let start = cfg.scenario.start.to_pose();
-    let p = Params::from_config(cfg);
-    plan_for_square(&square_input(&p, Point::new(start.x_m, start.y_m))).expect("a plan")
-}
-
-fn zigzags(plan: &SquarePlan) -> u32 {
-    plan.plan
-        .pieces
-        .iter()
-        .map(|p| match p {
-            Piece::BoundaryArc { zigzags, .. } => *zigzags,
-            _ => 0,
-        })
-        .sum()
-}
+use keepsight_sweep::planned::{PlannedPath, square_plan};
 
 /// Runs `cfg` with the shortest-path law; asserts convergence with the landmark in view,
 /// the final error and the length against L*; returns (driven, L*).
 fn check(cfg: &keepsight_config::Config, what: &str) -> (f64, f64) {
-    let plan = planned(cfg);
+    let plan = square_plan(cfg).expect("a plan");
     let (sim, m) = run(cfg);
     assert!(m.converged, "{what}: {m:?}");
     assert_eq!(m.fov_violation_frames, 0, "{what}");
     assert_eq!(sim.fov_violation_steps, 0, "{what}");
     assert!(m.final_position_error_m <= 3e-3, "{what}: {m:?}");
     assert!(m.final_heading_error_deg <= 0.5, "{what}: {m:?}");
-    let bound = if zigzags(&plan) > 0 { 1.15 } else { 1.05 };
+    let bound = if PlannedPath::of(&plan).has_boundary_arc {
+        1.15
+    } else {
+        1.05
+    };
     let ratio = m.path_length_m / plan.plan.length_m;
     println!(
         "{what}: word {} L* {:.3} m driven {:.3} m ratio {ratio:.3}",
